@@ -25,6 +25,7 @@ Per step each slave gets one ``set`` (all its connected inputs), one ``do_step``
 from __future__ import annotations
 
 import collections
+import ctypes
 import logging
 import shutil
 import time as _time
@@ -166,26 +167,179 @@ def lagging_inputs(order: Sequence[str], input_sources: Sequence[Sequence]) -> l
     return out
 
 
-def run_steps(routes: Sequence[Route], values: np.ndarray, n_steps: int, step: float,
-              algorithm: str = "gauss-seidel", t0: float = 0.0, external=None,
-              observers=()) -> None:
-    """Step the system ``n_steps`` times.
+class SystemInputs:
+    """The system's inputs (the road) as the loop needs them: ``slots``, the indices into
+    the value vector they write, and ``rows(start, stop)``, their values at communication
+    points ``start .. stop - 1`` as an array of shape ``(stop - start, len(slots))``."""
 
-    ``external(k, values)`` writes the system inputs (the road) of communication point k
-    into ``values``; it is called for k = 0 before the loop and for k + 1 after each step,
-    so that the observers see every value at the same time ``t_{k+1}``. Each observer's
-    ``observe(k, time, values)`` is called after each step with k = 1..n_steps.
+    def __init__(self, slots, rows):
+        self.slots = np.asarray(slots, dtype=np.int64)
+        self.rows = rows
+
+
+#: Steps per block: the loop hands the observers the values of this many steps at a time.
+BLOCK = 1000
+CORES = ("auto", "c", "python")
+
+
+def compiled_core():
+    """The C loop (``_mrsc_stepcore``, built from ``cosim/_stepcore.c`` when the package is
+    installed), or None where it was not built (no C compiler)."""
+    try:
+        import _mrsc_stepcore
+    except ImportError:
+        return None
+    return _mrsc_stepcore
+
+
+def run_steps(routes: Sequence[Route], values: np.ndarray, n_steps: int, step: float,
+              algorithm: str = "gauss-seidel", t0: float = 0.0,
+              inputs: SystemInputs | None = None, observers=(), core: str = "auto",
+              block: int = BLOCK) -> str:
+    """Step the system ``n_steps`` times; returns the loop that ran, "c" or "python".
+
+    ``inputs`` writes the system inputs (the road) of communication point k into
+    ``values``: for k = 0 before the loop and for k + 1 after each step, so that the
+    observers see every value at the same time ``t_{k+1}``. Each observer's
+    ``observe(k, times, rows)`` receives a block of consecutive points from k on: their
+    times and the value vector at each (one row per point, k = 1..n_steps).
+
+    ``core``: "c" runs the loop in C (:func:`compiled_core`; every slave must offer
+    ``fmi_functions()``, as :class:`FmuSlave` does), "python" in Python, "auto" in C where
+    it can. Both do the same floating-point operations in the same order: the numbers
+    are the same bit for bit. If a slave fails, the observers have seen every step
+    completed before the failure, and its :class:`CosimError` is raised.
     """
-    stepper = STEPPERS[algorithm]
-    if external is not None:
-        external(0, values)
-    for k in range(n_steps):
-        time = t0 + k * step
-        stepper(routes, values, time, step)
-        if external is not None:
-            external(k + 1, values)
-        for obs in observers:
-            obs.observe(k + 1, t0 + (k + 1) * step, values)
+    if core not in CORES:
+        raise ValueError(f"core must be one of {', '.join(CORES)} but was {core!r}")
+    if algorithm not in STEPPERS:
+        raise ValueError(f"algorithm must be one of {', '.join(ALGORITHMS)} but was "
+                         f"{algorithm!r}")
+    native = compiled_core() if core != "python" else None
+    fit = all(hasattr(r.slave, "fmi_functions") for r in routes)
+    if core == "c" and (native is None or not fit):
+        raise RuntimeError("core 'c': " + ("the compiled loop _mrsc_stepcore is not installed "
+                                           "(pip install . builds it; it needs a C compiler)"
+                                           if native is None else
+                                           "every slave must offer fmi_functions()"))
+    if inputs is not None and len(inputs.slots):
+        values[inputs.slots] = inputs.rows(0, 1)[0]
+    loop = _CoreLoop(native, routes, values, algorithm, step, t0) if native and fit \
+        else _PythonLoop(routes, values, algorithm, step, t0)
+    try:
+        for k in range(0, n_steps, block):
+            m = min(block, n_steps - k)
+            rows = inputs.rows(k + 1, k + 1 + m) if inputs is not None and len(inputs.slots) \
+                else None
+            rec = np.empty((m, len(values)))
+            done, failure = loop.run(k, m, inputs.slots if rows is not None else None, rows, rec)
+            if done:
+                times = t0 + np.arange(k + 1, k + 1 + done) * step
+                for obs in observers:
+                    obs.observe(k + 1, times, rec[:done])
+            if failure is not None:
+                failure.loop = loop.name
+                raise failure
+    finally:
+        loop.close()
+    return loop.name
+
+
+class _PythonLoop:
+    name = "python"
+
+    def __init__(self, routes, values, algorithm, step, t0):
+        self.routes, self.values, self.step, self.t0 = routes, values, step, t0
+        self.stepper = STEPPERS[algorithm]
+
+    def run(self, k0, n, slots, rows, rec):
+        """Steps k0 .. k0+n-1; returns (steps done, the CosimError that stopped it or None)."""
+        routes, values, step, t0, stepper = self.routes, self.values, self.step, self.t0, \
+            self.stepper
+        for j in range(n):
+            try:
+                stepper(routes, values, t0 + (k0 + j) * step, step)
+            except CosimError as exc:
+                return j, exc
+            if rows is not None:
+                values[slots] = rows[j]
+            rec[j] = values
+        return n, None
+
+    def close(self):
+        pass
+
+
+class _CoreLoop:
+    """The same loop in C: the routes flattened into the arrays ``_mrsc_stepcore.run``
+    reads (see ``cosim/_stepcore.c``); the extrapolation history is handed back to the
+    routes at the end, as the Python loop would have left it."""
+
+    name = "c"
+
+    def __init__(self, native, routes, values, algorithm, step, t0):
+        self.native, self.routes, self.values = native, routes, values
+        self.algorithm, self.step, self.t0 = (0 if algorithm == "gauss-seidel" else 1), step, t0
+        meta, ptrs = [], []
+        in_idx, in_vr, out_idx, out_vr, ext_pos, prev = [], [], [], [], [], []
+        self.functions = [r.slave.fmi_functions() for r in routes]
+        for r, f in zip(routes, self.functions):
+            ext = [] if (r.extrapolate is None or self.algorithm == 1) else list(r.extrapolate)
+            meta.append([len(r.inputs), len(in_idx), len(r.outputs), len(out_idx), len(ext),
+                         len(ext_pos), int(r._previous is not None), int(f["release_gil"])])
+            ptrs.append([f["set"], f["step"], f["get"], f["component"]])
+            if len(f["input_vrs"]) != len(r.inputs) or len(f["output_vrs"]) != len(r.outputs):
+                raise ValueError(f"{r.slave.name}: the route has {len(r.inputs)} inputs and "
+                                 f"{len(r.outputs)} outputs but the slave is connected with "
+                                 f"{len(f['input_vrs'])} and {len(f['output_vrs'])}")
+            in_idx += list(r.inputs)
+            in_vr += list(f["input_vrs"])
+            out_idx += list(r.outputs)
+            out_vr += list(f["output_vrs"])
+            ext_pos += ext
+            prev += list(r._previous) if r._previous is not None else [0.0] * len(ext)
+        self.meta = np.array(meta, dtype=np.int64).reshape(len(routes), 8)
+        self.ptrs = np.array(ptrs, dtype=np.uint64).reshape(len(routes), 4)
+        self.in_idx = np.array(in_idx, dtype=np.int64)
+        self.in_vr = np.array(in_vr, dtype=np.uint32)
+        self.out_idx = np.array(out_idx, dtype=np.int64)
+        self.out_vr = np.array(out_vr, dtype=np.uint32)
+        self.ext_pos = np.array(ext_pos, dtype=np.int64)
+        self.prev = np.array(prev, dtype=np.float64)
+        self.in_work = np.zeros(max([len(r.inputs) for r in routes], default=0) + 1)
+        self.out_work = np.zeros(max([len(r.outputs) for r in routes], default=0) + 1)
+        self.fmi_ns = np.zeros(len(routes), dtype=np.int64)
+        self.timed = any(f["timed"] for f in self.functions)
+        self.no_slots = np.zeros(0, dtype=np.int64)
+
+    def run(self, k0, n, slots, rows, rec):
+        if rows is None:
+            slots, rows = self.no_slots, np.zeros((n, 0))
+        rows = np.ascontiguousarray(rows, dtype=np.float64)
+        done, status, route, function = self.native.run(
+            self.ptrs, self.meta, self.in_idx, self.in_vr, self.out_idx, self.out_vr,
+            self.ext_pos, self.prev, self.in_work, self.out_work, self.values,
+            self.algorithm, self.t0, self.step, k0, n, np.ascontiguousarray(slots), rows,
+            rec, self.fmi_ns, self.timed)
+        if route < 0:
+            return done, None
+        slave = self.routes[route].slave
+        time = self.t0 + (k0 + done) * self.step
+        try:
+            slave.failed(status, ("fmi2SetReal", "fmi2DoStep", "fmi2GetReal")[function], time)
+        except CosimError as exc:
+            return done, exc
+        return done, None  # pragma: no cover - failed() always raises
+
+    def close(self):
+        for r, f, ns in zip(self.routes, self.functions, self.fmi_ns):
+            f["add_fmi_time"](ns * 1e-9)
+        offset = 0
+        for r, m in zip(self.routes, self.meta):
+            n_ext = int(m[4])
+            if n_ext and m[6]:
+                r._previous = self.prev[offset:offset + n_ext].copy()
+            offset += n_ext
 
 
 class FmuSlave:
@@ -222,9 +376,20 @@ class FmuSlave:
         self._in_vr = self._out_vr = None
         #: seconds spent inside fmi2SetReal, fmi2DoStep and fmi2GetReal (timed=True only)
         self.fmi_time = 0.0
+        self.timed = timed
+        #: a Python FMU (pythonfmu) takes the GIL in every call: the per-step calls keep
+        #: it held (ctypes.PyDLL) rather than release it (ctypes.CDLL) only to have it
+        #: taken back; any other FMU is called with the GIL released, as fmpy does
+        self.python_fmu = (self.md.generationTool or "").startswith("PythonFMU")
+        calls = self._dll
+        if self.python_fmu:
+            calls = ctypes.PyDLL(self._dll._name, handle=self._dll._handle)
+            for name in ("fmi2SetReal", "fmi2DoStep", "fmi2GetReal"):
+                theirs, ours = getattr(self._dll, name), getattr(calls, name)
+                ours.argtypes, ours.restype = theirs.argtypes, theirs.restype
         self._fn_set, self._fn_step, self._fn_get = (
             self._timed(f) if timed else f
-            for f in (self._dll.fmi2SetReal, self._dll.fmi2DoStep, self._dll.fmi2GetReal))
+            for f in (calls.fmi2SetReal, calls.fmi2DoStep, calls.fmi2GetReal))
 
     def _timed(self, function):
         clock = _time.perf_counter
@@ -242,6 +407,12 @@ class FmuSlave:
         if status >= 1:
             log.log(logging.WARNING if status == 1 else logging.ERROR,
                     "%s [%s]: %s", self.name, category, message)
+
+    def failed(self, status: int, function: str, time: float) -> None:
+        """Raise the :class:`CosimError` of a per-step call that returned ``status`` at
+        ``time`` (the C loop reports failures this way)."""
+        self.time = time
+        self._check(status, function)
 
     def _check(self, status: int, function: str) -> None:
         if status > 1:
@@ -302,6 +473,24 @@ class FmuSlave:
         self._state = "stepping"
 
     # --- the per-step calls ---------------------------------------------------------
+    def fmi_functions(self) -> dict:
+        """What the C loop needs to make the per-step calls itself: the addresses of
+        fmi2SetReal, fmi2DoStep and fmi2GetReal and of the instance, the value references
+        of :meth:`connect`, whether to release the GIL around the calls, and where to add
+        the time spent in them."""
+        def address(f):
+            return ctypes.cast(f, ctypes.c_void_p).value
+        dll = self._dll
+
+        def add_fmi_time(seconds):
+            self.fmi_time += seconds
+        return {"set": address(dll.fmi2SetReal), "step": address(dll.fmi2DoStep),
+                "get": address(dll.fmi2GetReal), "component": self._c,
+                "input_vrs": list(self._in_vr) if self._n_in else [],
+                "output_vrs": list(self._out_vr) if self._n_out else [],
+                "release_gil": not self.python_fmu, "timed": self.timed,
+                "add_fmi_time": add_fmi_time}
+
     def input_buffer(self) -> np.ndarray:
         """The numpy view of the ctypes buffer that :meth:`set_inputs` sends."""
         return self._in_np

@@ -45,11 +45,26 @@ def _master_figures(system, duration: float, steps, scenario: str, repeats: int)
         step_s = min(t.timing["step_s"] for t in timings)
         rows.append({
             "step_ms": h * 1e3, "wall_s": wall, "us_per_step": 1e6 * step_s / n,
-            "rtf": duration / wall,
+            "rtf": duration / wall, "loop": timings[0].loop,
             **{k: v for k, v in r.items() if k.endswith("error")},
         })
     return {"rows": rows, "reference_wall_s": conv["reference_wall_time_s"],
             "repeats": repeats}
+
+
+def _python_loop(system, duration: float, scenario: str, repeats: int) -> dict:
+    """The same run at 1 ms with the stepping loop in Python (the fallback where the C
+    loop is not built): what the C loop saves."""
+    from cosim.master import run
+    from cosim.road import generate_road
+    road = generate_road("D", 40.0, duration=duration + 0.001, dt=0.001, seed=1)
+    n = round(duration / 0.001)
+    runs = [run(system, scenario=scenario, road=road, duration=duration, core="python",
+                record=("vehicle.a_g", "vehicle.alpha_theta", "vehicle.alpha_phi"))
+            for _ in range(repeats)]
+    wall = min(r.wall_time_s for r in runs)
+    return {"wall_s": wall, "rtf": duration / wall,
+            "us_per_step": 1e6 * min(r.timing["step_s"] for r in runs) / n}
 
 
 def _overhead(system, duration: float, scenario: str) -> dict:
@@ -61,7 +76,7 @@ def _overhead(system, duration: float, scenario: str) -> dict:
     step_s, fmi_s = timed.timing["step_s"], timed.timing["fmi_s"]
     return {"step_s": plain.timing["step_s"], "load_s": plain.timing["load_s"],
             "init_s": plain.timing["init_s"], "timed_step_s": step_s, "fmi_s": fmi_s,
-            "overhead_share": max(0.0, 1.0 - fmi_s / step_s)}
+            "overhead_share": max(0.0, 1.0 - fmi_s / step_s), "loop": timed.loop}
 
 
 _MEMORY_CHILD = """
@@ -99,12 +114,14 @@ def run_bench(system, duration: float = 20.0, steps=DEFAULT_STEPS, scenario: str
                "python": sys.version.split()[0]}
     log("master at each communication step, against the monolithic reference ...")
     figures["master"] = _master_figures(system, duration, steps, scenario, repeats)
+    log("the same with the stepping loop in Python ...")
+    figures["python_loop_1ms"] = _python_loop(system, duration, scenario, repeats)
     log("time inside the FMI calls ...")
     over = _overhead(system, duration, scenario)
     figures["overhead"] = over
     one_ms = next(r for r in figures["master"]["rows"] if abs(r["step_ms"] - 1.0) < 1e-9)
     figures.update({"rtf_1ms": one_ms["rtf"], "us_per_step_1ms": one_ms["us_per_step"],
-                    "overhead_share": over["overhead_share"],
+                    "loop": one_ms["loop"], "overhead_share": over["overhead_share"],
                     "load_s": over["load_s"] + over["init_s"]})
     if other_masters:
         log("libcosimpy and fmpy's simulate_ssp on the self-contained SSP ...")
@@ -140,12 +157,18 @@ def table(f: dict) -> str:
                      f"{100 * r['roll_acc_rms_rel_error']:+.2f} | "
                      f"{100 * r['body_acc_rms_series_rel_error']:.1f} |")
     o = f["overhead"]
+    loop = {"c": "in C (_mrsc_stepcore)", "python": "in Python (the C loop is not installed)"}
     lines += ["", f"Times: best of {f['master']['repeats']} runs; wall time includes loading "
-                  f"the FMUs; us/step is the stepping alone.",
+                  f"the FMUs; us/step is the stepping alone; the stepping loop runs "
+                  f"{loop.get(f.get('loop'), f.get('loop'))}.",
               f"- inside FMI calls: {o['fmi_s']:.2f} s of {o['timed_step_s']:.2f} s of "
                   f"stepping: master overhead {100 * f['overhead_share']:.0f} % of the loop",
               f"- loading and instantiating the six FMUs: {f['load_s']:.2f} s (not in the "
               f"step times)"]
+    if "python_loop_1ms" in f:
+        pl = f["python_loop_1ms"]
+        lines += [f"- the stepping loop in Python at 1 ms: {pl['wall_s']:.2f} s, "
+                  f"{pl['us_per_step']:.0f} us/step, {pl['rtf']:.1f} x real time"]
     if "other_masters" in f:
         om = f["other_masters"]
         lines += [f"- libcosimpy at 1 ms: {om['libcosim_wall_s']:.2f} s "

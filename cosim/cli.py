@@ -78,7 +78,7 @@ def _cmd_run(args) -> int:
                      extrapolation=args.extrapolation,
                      output_interval=args.output_interval, parameters=_parse_set(args.set),
                      record=args.record or None, progress=None,
-                     replace=_parse_replace(args.replace))
+                     replace=_parse_replace(args.replace), core=args.core)
     except CosimError as exc:
         print(f"mr-cosim run: error: {exc}", file=sys.stderr)
         if getattr(exc, "result", None) is not None:
@@ -91,7 +91,8 @@ def _cmd_run(args) -> int:
     else:
         m = result.metrics
         print(f"{args.scenario}: {result.n_steps} steps in {result.wall_time_s:.2f} s "
-              f"({args.duration / result.wall_time_s:.1f} x real time)")
+              f"({args.duration / result.wall_time_s:.1f} x real time, loop in "
+              f"{'C' if result.loop == 'c' else 'Python'})")
         for key in ("body_acc_rms", "pitch_acc_rms", "roll_acc_rms", "body_acc_peak",
                     "pitch_acc_peak", "roll_acc_peak", "susp_travel_peak", "tyre_load_rms"):
             if key in m:
@@ -218,6 +219,9 @@ def make_parser() -> argparse.ArgumentParser:
                         "forces) to the step's midpoint (default midpoint; jacobi: none)")
     p.add_argument("--output-interval", type=float, default=None,
                    help="recording interval [s] (default: every step)")
+    p.add_argument("--core", default="auto", choices=("auto", "c", "python"),
+                   help="the stepping loop: in C where it is installed (default), or "
+                        "always C, or Python; the numbers are the same")
     p.add_argument("--record", nargs="*", metavar="COMPONENT.VARIABLE",
                    help="variables to record (default: what the paper's evaluation needs)")
     p.add_argument("--set", nargs="*", metavar="COMPONENT.VARIABLE=VALUE",

@@ -23,8 +23,8 @@ from typing import Optional
 
 import numpy as np
 
-from cosim.algorithm import (ALGORITHMS, CosimError, FmuSlave, Route, initialise,
-                             lagging_inputs, run_steps)
+from cosim.algorithm import (ALGORITHMS, CORES, CosimError, FmuSlave, Route, SystemInputs,
+                             compiled_core, initialise, lagging_inputs, run_steps)
 from cosim.metrics import METRICS
 from cosim.observers import (CsvRecorder, MemoryRecorder, MetricsObserver, ProgressObserver,
                              read_result_csv)
@@ -44,7 +44,6 @@ DEFAULT_RECORD = (
     + tuple(f"controller.I_cmd_{c}" for c in CORNERS)
 )
 EXTRAPOLATIONS = ("midpoint", "none")
-ROAD_CHUNK = 10_000  # road samples computed at a time: flat memory on long runs
 
 
 @dataclass(frozen=True)
@@ -74,6 +73,7 @@ class RunResult:
     status: str = "ok"
     error: Optional[str] = None
     csv_path: Optional[Path] = None
+    loop: Optional[str] = None  # the stepping loop that ran: "c" or "python"
     _data: Optional[dict] = None
 
     def data(self) -> dict:
@@ -86,7 +86,7 @@ class RunResult:
         return {"status": self.status, "error": self.error,
                 "settings": _jsonable(asdict(self.settings)), "metrics": self.metrics,
                 "n_steps": self.n_steps, "wall_time_s": self.wall_time_s,
-                "timing": self.timing,
+                "timing": self.timing, "loop": self.loop,
                 "real_time_factor": (self.settings.duration / self.wall_time_s
                                      if self.wall_time_s > 0 else None)}
 
@@ -131,7 +131,7 @@ def run(system=DEFAULT_SYSTEM, scenario: Optional[str] = "combined", road=None,
         out_dir=None, record=None, output_interval: Optional[float] = None,
         parameters: Optional[dict] = None, order=None, progress: Optional[bool] = None,
         t0: float = 0.0, extrapolation: Optional[str] = None,
-        replace: Optional[dict] = None, timed: bool = False) -> RunResult:
+        replace: Optional[dict] = None, timed: bool = False, core: str = "auto") -> RunResult:
     """Run the system and return its metrics and recorded time series.
 
     Parameters
@@ -167,6 +167,10 @@ def run(system=DEFAULT_SYSTEM, scenario: Optional[str] = "combined", road=None,
     timed : bool
         Also measure the time spent inside the per-step FMI calls (``timing["fmi_s"]``);
         for the benchmark, it adds a little overhead of its own.
+    core : "auto", "c" or "python"
+        The stepping loop: in C (``_mrsc_stepcore``, built when the package is installed),
+        in Python, or in C where it is installed ("auto"). Both give the same numbers bit
+        for bit; ``RunResult.loop`` tells which ran.
     extrapolation : "midpoint" or "none"
         Gauss-Seidel only (default "midpoint"): inputs whose source steps later in the sweep
         (the damper forces the plant steps on) are extrapolated linearly to the middle of
@@ -184,6 +188,12 @@ def run(system=DEFAULT_SYSTEM, scenario: Optional[str] = "combined", road=None,
     if algorithm == "jacobi" and extrapolation != "none":
         raise ValueError("extrapolation 'midpoint' is for gauss-seidel; jacobi holds the "
                          "values of t_k (libcosim's algorithm)")
+    if core not in CORES:
+        raise ValueError(f"core must be one of {', '.join(CORES)} but was {core!r}")
+    if core == "c" and compiled_core() is None:
+        raise ValueError("core 'c': the compiled loop _mrsc_stepcore is not installed (pip "
+                         "install . builds it; it needs a C compiler); core 'auto' or "
+                         "'python' runs the same loop in Python")
     n_steps = _steps(duration, step)
     every = 1 if output_interval is None else _steps(
         _positive("output_interval", output_interval, "s"), step, "output_interval")
@@ -223,7 +233,7 @@ def run(system=DEFAULT_SYSTEM, scenario: Optional[str] = "combined", road=None,
             record = _present(sysd, components, record, mds)
         return _run_loaded(sysd, components, names_order, values_set, road, n_steps, step,
                            algorithm, out_dir, record, every, settings, progress, t0,
-                           extrapolation, timed, mds)
+                           extrapolation, timed, mds, core)
 
 
 def _present(sysd, components, names, mds) -> tuple:
@@ -300,7 +310,7 @@ def _model_descriptions(sysd, components):
 
 
 def _run_loaded(sysd, components, names_order, values_set, road, n_steps, step, algorithm,
-                out_dir, record, every, settings, progress, t0, extrapolation, timed, mds):
+                out_dir, record, every, settings, progress, t0, extrapolation, timed, mds, core):
     variables = {name: {v.name: v for v in md.modelVariables} for name, md in mds.items()}
 
     # every parameter of the set must be a parameter of its component (checked before load)
@@ -383,20 +393,13 @@ def _run_loaded(sysd, components, names_order, values_set, road, n_steps, step, 
         if road.time[0] > t0 + 1e-12 or road.time[-1] < t_end - 1e-9:
             raise ValueError(f"the road covers [{road.time[0]}, {road.time[-1]}] s but the run "
                              f"needs [{t0}, {t_end}] s")
-    road_slots = np.array(road_slots, dtype=int)
     road_cols = np.array(road_cols, dtype=int)
-    chunk = {"start": None, "rows": None}
 
-    def external(k, vals):
-        if road is None:
-            return
-        start = (k // ROAD_CHUNK) * ROAD_CHUNK
-        if chunk["start"] != start:
-            stop = min(start + ROAD_CHUNK, n_steps + 1)
-            times = np.minimum(t0 + np.arange(start, stop) * step, road.time[-1])
-            chunk["rows"] = road.sample(times)[:, road_cols]
-            chunk["start"] = start
-        vals[road_slots] = chunk["rows"][k - start]
+    def road_rows(start, stop):
+        """The road under the four tyres at communication points start .. stop - 1."""
+        times = np.minimum(t0 + np.arange(start, stop) * step, road.time[-1])
+        return road.sample(times)[:, road_cols]
+    external = SystemInputs(road_slots, road_rows) if road is not None else None
 
     csv_path = None
     if out_dir is not None:
@@ -414,6 +417,7 @@ def _run_loaded(sysd, components, names_order, values_set, road, n_steps, step, 
 
     started = _time.perf_counter()
     marks = {}
+    loop = None
     fmi_time = 0.0
     status, error = "ok", None
     with contextlib.ExitStack() as stack:
@@ -441,7 +445,8 @@ def _run_loaded(sysd, components, names_order, values_set, road, n_steps, step, 
                 slaves[name].set_start_values(start_values[name])
             for name in names_order:
                 slaves[name].enter_initialization_mode()
-            external(0, values)
+            if external is not None:
+                values[external.slots] = external.rows(0, 1)[0]
             initialise(routes, values)
             for name in names_order:
                 slaves[name].exit_initialization_mode()
@@ -449,10 +454,11 @@ def _run_loaded(sysd, components, names_order, values_set, road, n_steps, step, 
                 if len(r.outputs):
                     values[r.outputs] = r.slave.get_outputs()
             for obs in observers:
-                obs.observe(0, t0, values)
+                obs.observe(0, np.array([t0]), values[np.newaxis, :])
             marks["initialised"] = _time.perf_counter()
             fmi_before = sum(sl.fmi_time for sl in slaves.values())
-            run_steps(routes, values, n_steps, step, algorithm, t0, external, observers)
+            loop = run_steps(routes, values, n_steps, step, algorithm, t0, external, observers,
+                             core=core)
             marks["stepped"] = _time.perf_counter()
             fmi_time = sum(sl.fmi_time for sl in slaves.values()) - fmi_before
         except CosimError as exc:
@@ -475,7 +481,7 @@ def _run_loaded(sysd, components, names_order, values_set, road, n_steps, step, 
         timing["fmi_s"] = fmi_time
     result = RunResult(settings=settings, metrics=metrics_obs.result(), n_steps=n_steps,
                        wall_time_s=wall, timing=timing, status=status, error=error,
-                       csv_path=csv_path,
+                       csv_path=csv_path, loop=loop or getattr(failure, "loop", None),
                        _data=recorder.data() if isinstance(recorder, MemoryRecorder) else None)
     if out_dir is not None:
         (out_dir / "summary.json").write_text(json.dumps(result.summary(), indent=2) + "\n")

@@ -79,6 +79,18 @@ class MetricsAccumulator:
         np.maximum(self._peak, np.abs(row), out=self._peak)
         self.count += 1
 
+    def add_rows(self, rows: np.ndarray) -> None:
+        """Samples in rows, oldest first: the same sums, bit for bit, as :meth:`add` on
+        each row in turn (``np.cumsum`` adds in order, from the running sum on)."""
+        if not len(rows):
+            return
+        squares = np.empty((len(rows) + 1, rows.shape[1]))
+        squares[0] = self._sumsq
+        np.multiply(rows, rows, out=squares[1:])
+        self._sumsq = np.cumsum(squares, axis=0)[-1]
+        np.maximum(self._peak, np.abs(rows).max(axis=0), out=self._peak)
+        self.count += len(rows)
+
     def result(self) -> dict:
         out = {}
         for m in self.metrics:

@@ -1,4 +1,6 @@
-"""Observers watch a run; they never change it. Each has ``observe(k, time, values)``.
+"""Observers watch a run; they never change it. Each has ``observe(k, times, rows)``: a
+block of consecutive communication points from k on, their times and the system's value
+vector at each (one row per point; the loop hands over a block of steps at a time).
 
 - :class:`CsvRecorder` writes chosen signals every n-th communication point as the run
   goes (flushed in blocks), so a long run's memory stays flat and an interrupted run keeps
@@ -35,15 +37,18 @@ class CsvRecorder:
         self._fh = self.path.open("w", newline="")
         self._fh.write(",".join(f'"{n}"' for n in ["time"] + self.names) + "\n")
 
-    def observe(self, k: int, time: float, values: np.ndarray) -> None:
-        if k % self.every:
-            return
-        row = self._block[self._fill]
-        row[0] = time
-        row[1:] = values[self.columns]
-        self._fill += 1
-        if self._fill == len(self._block):
-            self.flush()
+    def observe(self, k: int, times: np.ndarray, rows: np.ndarray) -> None:
+        first = (-k) % self.every  # the first row of the block on the recording grid
+        times, rows = times[first::self.every], rows[first::self.every]
+        while len(times):
+            m = min(len(times), len(self._block) - self._fill)
+            block = self._block[self._fill:self._fill + m]
+            block[:, 0] = times[:m]
+            block[:, 1:] = rows[:m, self.columns]
+            self._fill += m
+            times, rows = times[m:], rows[m:]
+            if self._fill == len(self._block):
+                self.flush()
 
     def flush(self) -> None:
         if self._fill:
@@ -68,13 +73,13 @@ class MemoryRecorder:
         self._rows = np.empty((n_rows, len(self.columns) + 1))
         self.rows = 0
 
-    def observe(self, k: int, time: float, values: np.ndarray) -> None:
-        if k % self.every:
-            return
-        row = self._rows[self.rows]
-        row[0] = time
-        row[1:] = values[self.columns]
-        self.rows += 1
+    def observe(self, k: int, times: np.ndarray, rows: np.ndarray) -> None:
+        first = (-k) % self.every
+        times, rows = times[first::self.every], rows[first::self.every]
+        block = self._rows[self.rows:self.rows + len(times)]
+        block[:, 0] = times
+        block[:, 1:] = rows[:, self.columns]
+        self.rows += len(times)
 
     def data(self) -> dict:
         rows = self._rows[:self.rows]
@@ -94,8 +99,8 @@ class MetricsObserver:
         self.columns = np.asarray(columns, dtype=int)
         self.accumulator = MetricsAccumulator(signals, metrics)
 
-    def observe(self, k: int, time: float, values: np.ndarray) -> None:
-        self.accumulator.add(values[self.columns])
+    def observe(self, k: int, times: np.ndarray, rows: np.ndarray) -> None:
+        self.accumulator.add_rows(rows[:, self.columns])
 
     def result(self) -> dict:
         return self.accumulator.result()
@@ -107,19 +112,18 @@ class MetricsObserver:
 class ProgressObserver:
     """A progress bar over communication points; quiet when stderr is not a terminal."""
 
-    def __init__(self, n_steps: int, description: str = "", enabled=None, update_every=500):
+    def __init__(self, n_steps: int, description: str = "", enabled=None):
         if enabled is None:
             enabled = sys.stderr.isatty()
         self._bar = None
-        self._every = max(1, int(update_every))
         if enabled:
             from tqdm import tqdm
             self._bar = tqdm(total=n_steps, desc=description, unit="step", leave=False,
                              mininterval=0.2)
 
-    def observe(self, k: int, time: float, values: np.ndarray) -> None:
-        if self._bar is not None and k % self._every == 0:
-            self._bar.update(self._every)
+    def observe(self, k: int, times: np.ndarray, rows: np.ndarray) -> None:
+        if self._bar is not None and k > 0:  # k = 0: the initial point, not a step
+            self._bar.update(len(times))
 
     def close(self) -> None:
         if self._bar is not None:

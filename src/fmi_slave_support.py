@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from operator import itemgetter
 from typing import Callable, Iterable, Optional
 
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Variability, Integer, Real
@@ -148,6 +149,8 @@ class ErrorLatch:
         """True (and the reason logged) when ``fmi2DoStep`` must not advance the state: the
         call comes outside the stepping phase, the step is not a finite number > 0, or an
         error stands. ``do_step`` then returns False (fmi2Discard)."""
+        if self.phase == "stepping" and 0.0 < step_size < _INF and not self.errors:
+            return False  # the usual case, decided in one test
         if self.phase != "stepping":
             self._slave.log(f"fmi2DoStep at t={current_time} s refused: the instance is "
                             f"{self.phase}; doStep is allowed only after "
@@ -193,6 +196,7 @@ class ErrorLatch:
 
 
 _isfinite = math.isfinite
+_INF = math.inf
 
 
 def install_fast_real_io(slave, input_names, store, output_names, fetch, on_set=None) -> None:
@@ -206,6 +210,13 @@ def install_fast_real_io(slave, input_names, store, output_names, fetch, on_set=
     the fast path; anything else (parameters, NaN, a pending error) goes through
     pythonfmu's own loop and the slave's setters, which report and clear errors. Both
     paths write the same ``store``. ``on_set()`` runs after a fast set.
+
+    A master sets and gets the same value references at every step, so each fast path
+    keeps the plan of the last list it saw (which positions, as a slice when they are
+    consecutive) and compares the next list with it: one list comparison instead of a
+    range check per value. The values are checked finite all at once: the sum of floats
+    is finite only if every term is (a NaN or an infinity propagates; a sum that
+    overflows falls back to the per-value path, which accepts the finite values).
     """
     vr_of = {v.name: v.value_reference for v in slave.vars.values()}
     in_vrs = [vr_of[n] for n in input_names]
@@ -217,22 +228,61 @@ def install_fast_real_io(slave, input_names, store, output_names, fetch, on_set=
     out_lo, out_hi = out_vrs[0], out_vrs[0] + len(out_vrs)
     generic_get, generic_set = slave.get_real, slave.set_real
     errors = slave._errors.errors
+    # the plans of the last lists seen: [vrs, picker] and [vrs, positions or slice]
+    get_plan = [None, None]
+    set_plan = [None, None]
+
+    def plan(vrs, lo, hi):
+        """Positions of ``vrs`` in the store (a slice if consecutive), or None if any
+        value reference is outside [lo, hi)."""
+        if not vrs or min(vrs) < lo or max(vrs) >= hi:
+            return None
+        first = vrs[0]
+        if vrs == list(range(first, first + len(vrs))):
+            return slice(first - lo, first - lo + len(vrs))
+        return [vr - lo for vr in vrs]
+
+    def picker(positions):
+        """A function that returns the values at ``positions`` as a list (what pythonfmu
+        reads), or None to return all of them as they are."""
+        if positions == slice(0, len(out_vrs)):
+            return None
+        if type(positions) is slice:
+            return lambda values: values[positions]
+        if len(positions) == 1:
+            only = positions[0]
+            return lambda values: [values[only]]
+        pick = itemgetter(*positions)
+        return lambda values: list(pick(values))
 
     def get_real(vrs):
-        if vrs and min(vrs) >= out_lo and max(vrs) < out_hi:
-            values = fetch()
-            return [values[vr - out_lo] for vr in vrs]
-        return generic_get(vrs)
+        if vrs != get_plan[0]:
+            positions = plan(vrs, out_lo, out_hi)
+            if positions is None:
+                return generic_get(vrs)
+            get_plan[:] = [list(vrs), picker(positions)]
+        pick = get_plan[1]
+        return fetch() if pick is None else pick(fetch())
 
     def set_real(vrs, values):
-        if (vrs and not errors and min(vrs) >= in_lo and max(vrs) < in_hi
-                and all(map(_isfinite, values))):
-            for vr, value in zip(vrs, values):
-                store[vr - in_lo] = value
-            if on_set is not None:
-                on_set()
-            return
-        generic_set(vrs, values)
+        if errors:
+            return generic_set(vrs, values)
+        if vrs != set_plan[0]:
+            positions = plan(vrs, in_lo, in_hi)
+            if positions is None:
+                return generic_set(vrs, values)
+            set_plan[:] = [list(vrs), positions]
+        total = sum(values)
+        if total - total != 0.0:  # a NaN or an infinity among them (or an overflow)
+            return generic_set(vrs, values)
+        positions = set_plan[1]
+        if type(positions) is slice:
+            store[positions] = values
+        else:
+            for p, value in zip(positions, values):
+                store[p] = value
+        if on_set is not None:
+            on_set()
 
     slave.get_real = get_real
     slave.set_real = set_real

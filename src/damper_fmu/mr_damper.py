@@ -68,6 +68,7 @@ class MRDamper(Fmi2Slave):
         self._in = [0.0, 0.0, 0.0]  # I_cmd [A], defl [m], defl_rate [m/s]
         self._params = defaults
         self._i_eff = 0.0  # lag state [A]
+        self._lag = (None, 0.0)  # (step size [s], its physics.lag_decay)
         self._clamped = False
         self._errors = ErrorLatch(self)
         self.default_experiment = DefaultExperiment(start_time=0.0, stop_time=20.0,
@@ -75,10 +76,10 @@ class MRDamper(Fmi2Slave):
         setters = {name: (lambda value, j=j, name=name: self._set_input(j, name, value))
                    for j, name in enumerate(INPUT_NAMES)}
         getters = {name: (lambda j=j: self._in[j]) for j, name in enumerate(INPUT_NAMES)}
-        getters.update({"F": self._force, "I_eff": self._effective_current})
+        getters.update({name: (lambda k=k: self._outputs()[k])
+                        for k, name in enumerate(OUTPUT_NAMES)})
         declare(self, self.VARIABLES, setters, getters)
-        install_fast_real_io(self, INPUT_NAMES, self._in, OUTPUT_NAMES,
-                             lambda: [self._force(), self._effective_current()],
+        install_fast_real_io(self, INPUT_NAMES, self._in, OUTPUT_NAMES, self._outputs,
                              on_set=self._check_clamp)
 
     # --- values in and out -------------------------------------------------------
@@ -100,6 +101,13 @@ class MRDamper(Fmi2Slave):
                      Fmi2Status.warning)
         self._clamped = outside
 
+    def _outputs(self):
+        """F and I_eff, in OUTPUT_NAMES order."""
+        if self.passive:
+            return [physics.passive_force(self._in[2], self._params), 0.0]
+        current = self._effective_current()
+        return [physics.mr_force(self._in[1], self._in[2], current, self._params), current]
+
     def _commanded(self):
         return physics.clamp_current(self._in[0], self._params)
 
@@ -110,15 +118,10 @@ class MRDamper(Fmi2Slave):
             return self._commanded()
         return self._i_eff
 
-    def _force(self):
-        if self.passive:
-            return physics.passive_force(self._in[2], self._params)
-        return physics.mr_force(self._in[1], self._in[2], self._effective_current(),
-                                self._params)
-
     def _rebuild(self):
         self._params = physics.DamperParams(**{f.name: getattr(self, f.name)
                                                for f in fields(physics.DamperParams)})
+        self._lag = (None, 0.0)
 
     # --- FMI ---------------------------------------------------------------------
     def terminate(self):
@@ -132,8 +135,12 @@ class MRDamper(Fmi2Slave):
     def do_step(self, current_time, step_size):
         if self._errors.refuse_step(current_time, step_size):
             return False
+        h, decay = self._lag
+        if h != step_size:
+            decay = physics.lag_decay(step_size, self._params.time_constant)
+            self._lag = (step_size, decay)
         self._i_eff = physics.lag_step(self._i_eff, self._commanded(), step_size,
-                                       self._params.time_constant)
+                                       self._params.time_constant, decay)
         return True
 
     def _get_fmu_state(self):

@@ -106,11 +106,18 @@ def clamp_current(current: float, p: DamperParams) -> float:
     return min(max(current, 0.0), p.i_max)
 
 
-def lag_step(i_eff: float, i_cmd: float, h: float, tau: float) -> float:
-    """Exact step of ``tau dI/dt = I_cmd - I`` over ``h`` [s] with ``I_cmd`` held [A]."""
+def lag_decay(h: float, tau: float) -> float:
+    """``exp(-h / tau)``: the share of the current's distance to its command that is left
+    after a step of ``h`` [s] (the FMU computes it once per step size); 0 without a lag."""
+    return math.exp(-h / tau) if tau > 0.0 else 0.0
+
+
+def lag_step(i_eff: float, i_cmd: float, h: float, tau: float, decay=None) -> float:
+    """Exact step of ``tau dI/dt = I_cmd - I`` over ``h`` [s] with ``I_cmd`` held [A].
+    ``decay``: :func:`lag_decay` of ``h`` and ``tau`` if already known."""
     if tau <= 0.0:
         return i_cmd
-    return i_cmd + (i_eff - i_cmd) * math.exp(-h / tau)
+    return i_cmd + (i_eff - i_cmd) * (lag_decay(h, tau) if decay is None else decay)
 
 
 def equivalent_damping(p: DamperParams, current: float, sigma_v: float, order: int = 80) -> float:

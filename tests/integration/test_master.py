@@ -129,6 +129,7 @@ def test_a_failure_mid_run_keeps_the_results_up_to_it(system_ssp, tmp_path):
     (dict(step=float("nan")), "step must be a finite number > 0 s but was nan"),
     (dict(duration=0.0105), "duration must be a whole number of communication steps"),
     (dict(algorithm="rk4"), "algorithm must be one of gauss-seidel, jacobi but was 'rk4'"),
+    (dict(core="fast"), "core must be one of auto, c, python but was .fast."),
     (dict(scenario="sporty"), "sporty"),
     (dict(record=["vehicle.a_gg"]), r"vehicle has no variable 'a_gg'; did you mean vehicle.a_g"),
     (dict(record=["chassis.a_g"]), "unknown component 'chassis'"),
@@ -203,3 +204,44 @@ def test_cli_run_names_a_malformed_road_csv(system_ssp, tmp_path):
         capture_output=True, text=True, timeout=300, cwd=Path(__file__).resolve().parents[2])
     assert proc.returncode == 2
     assert "bad.csv" in proc.stderr
+
+
+def test_the_compiled_stepping_loop_is_installed():
+    # pip install . builds it (cosim/_stepcore.c); it is optional so that a machine without
+    # a C compiler still installs the package, which is why this test says it plainly
+    from cosim.algorithm import compiled_core
+    assert compiled_core() is not None, (
+        "_mrsc_stepcore is not importable: install the package (pip install .) with a C "
+        "compiler; without it the master runs its stepping loop in Python, about 2 x slower")
+
+
+@pytest.mark.parametrize("algorithm", ["gauss-seidel", "jacobi"])
+def test_the_c_and_the_python_loop_give_the_same_numbers_bit_for_bit(system_ssp, algorithm):
+    from cosim.algorithm import compiled_core
+    if compiled_core() is None:
+        pytest.skip("the compiled loop is not installed (see the test above)")
+    runs = {core: run(system_ssp, scenario="combined", road=_road(0.6, seed=4), duration=0.6,
+                      algorithm=algorithm, core=core, timed=True)
+            for core in ("c", "python")}
+    assert runs["c"].loop == "c" and runs["python"].loop == "python"
+    c, py = runs["c"].data(), runs["python"].data()
+    assert set(c) == set(py)
+    for name in c:
+        np.testing.assert_array_equal(c[name], py[name], err_msg=name)  # equal, not close
+    assert runs["c"].metrics == runs["python"].metrics
+    for r in runs.values():  # both measure the time inside the FMI calls
+        assert 0 < r.timing["fmi_s"] < r.timing["step_s"]
+
+
+@pytest.mark.parametrize("core", ["c", "python"])
+def test_a_failure_mid_run_is_reported_alike_by_both_loops(system_ssp, tmp_path, core):
+    from cosim.algorithm import compiled_core
+    if core == "c" and compiled_core() is None:
+        pytest.skip("the compiled loop is not installed")
+    with pytest.raises(CosimError, match=r"vehicle: fmi2DoStep failed with status fmi2Discard "
+                                         r"at t=0.3 s: road_FL must be a finite") as info:
+        run(system_ssp, scenario="combined", road=_RoadGoingBad(_road()), duration=1.0,
+            out_dir=tmp_path, core=core)
+    assert info.value.result.loop == core
+    data = info.value.result.data()
+    assert len(data["time"]) == 301 and data["time"][-1] == pytest.approx(0.3)

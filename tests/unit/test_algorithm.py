@@ -4,7 +4,7 @@ import math
 import numpy as np
 import pytest
 
-from cosim.algorithm import Route, initialise, run_steps
+from cosim.algorithm import Route, SystemInputs, initialise, run_steps
 
 
 class Integrator:
@@ -96,18 +96,18 @@ def test_time_is_an_integer_step_count_and_external_inputs_arrive_each_point():
     seen = []
 
     class Watch:
-        def observe(self, k, time, values):
-            seen.append((k, time, values[0]))
+        def observe(self, k, times, rows):
+            seen.extend((k + j, t, row[0]) for j, (t, row) in enumerate(zip(times, rows)))
 
-    def external(k, values):
-        values[0] = 10.0 * k
-
+    external = SystemInputs([0], lambda start, stop: 10.0 * np.arange(start, stop)[:, None])
     routes, _ = oscillator([])
     values = np.zeros(2)
-    run_steps(routes[:0], values, 1000, 0.001, "gauss-seidel", t0=0.5, external=external,
-              observers=[Watch()])
+    run_steps(routes[:0], values, 1000, 0.001, "gauss-seidel", t0=0.5, inputs=external,
+              observers=[Watch()], block=300)  # blocks of 300, 300, 300, 100 steps
+    assert [k for k, _, _ in seen] == list(range(1, 1001))
     assert seen[-1] == (1000, 0.5 + 1000 * 0.001, 10000.0)
     assert all(t == 0.5 + k * 0.001 for k, t, _ in seen)  # t0 + k h, never accumulated
+    assert all(v == 10.0 * k for k, _, v in seen)  # the input of point k, seen at point k
 
 
 class Ramp:
@@ -155,3 +155,47 @@ def test_midpoint_extrapolation_integrates_a_lagging_ramp_exactly(extrapolate, e
     else:
         # exact after the first step, which holds r(0) = 0 instead of r(h/2) = h/2
         assert values[0] == pytest.approx(expected - h * h / 2, rel=1e-12)
+
+
+def test_a_failing_slave_stops_the_loop_and_the_observers_keep_every_completed_step():
+    from cosim.algorithm import CosimError
+
+    class Failing(Gain):
+        def do_step(self, time, step):
+            if time >= 0.0045:
+                raise CosimError(self.name, "fmi2DoStep", 2, time, "no")
+
+    seen = []
+
+    class Watch:
+        def observe(self, k, times, rows):
+            seen.extend(times)
+
+    values = np.array([1.0, 0.0])
+    routes = [Route(Failing("g", 2.0), np.array([0]), np.array([1]))]
+    with pytest.raises(CosimError, match="at t=0.005 s") as info:
+        run_steps(routes, values, 20, 0.001, observers=[Watch()], block=3, core="python")
+    assert seen == pytest.approx([0.001 * k for k in range(1, 6)])  # steps 1..5 completed
+    assert info.value.loop == "python"
+
+
+def test_the_metrics_of_a_block_equal_those_added_row_by_row_bit_for_bit():
+    from cosim.metrics import HEADLINE, MetricsAccumulator
+    rows = np.random.default_rng(7).normal(size=(2500, 3)) * [1.0, 1e-3, 1e3]
+    signals = ["vehicle.a_g", "vehicle.alpha_theta", "vehicle.alpha_phi"]
+    one, blocks = MetricsAccumulator(signals, HEADLINE[:6]), MetricsAccumulator(signals,
+                                                                                 HEADLINE[:6])
+    for row in rows:
+        one.add(row)
+    for start in range(0, 2500, 700):
+        blocks.add_rows(rows[start:start + 700])
+    assert blocks.result() == one.result()  # ==: the same floating-point sums
+    assert one.result()["body_acc_rms"] == pytest.approx(np.sqrt(np.mean(rows[:, 0] ** 2)))
+
+
+def test_core_names_are_checked():
+    routes, values = oscillator([])
+    with pytest.raises(ValueError, match="core must be one of auto, c, python but was 'fast'"):
+        run_steps(routes, values, 1, 0.1, core="fast")
+    with pytest.raises(RuntimeError, match="core 'c'"):  # fake slaves have no FMI functions
+        run_steps(routes, values, 1, 0.1, core="c")

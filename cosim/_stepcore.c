@@ -1,0 +1,331 @@
+/*
+ * _mrsc_stepcore: the fixed-step co-simulation loop of cosim.algorithm, in C.
+ *
+ * The loop that cosim/algorithm.py runs in Python (Gauss-Seidel with midpoint
+ * extrapolation of lagging inputs, or Jacobi), over a block of steps, calling the FMUs'
+ * fmi2SetReal / fmi2DoStep / fmi2GetReal through the function pointers that fmpy has
+ * loaded. It does the same floating-point operations in the same order as the Python
+ * loop (build with -ffp-contract=off so that no multiply-add is fused), so the two give
+ * the same numbers bit for bit; tests/integration/test_master.py holds them to that.
+ *
+ * Why: per step the system makes 18 FMI calls. From Python each costs a ctypes call
+ * (argument conversion, result conversion) on top of the FMU's own cost, and the routing
+ * between them (gathering inputs, scattering outputs, extrapolating) costs numpy calls.
+ * Here all of that is plain C; only the FMUs' own cost remains.
+ *
+ * The caller holds the GIL (this is an ordinary extension function). A Python FMU
+ * (pythonfmu) takes the GIL in every call, which for the thread that holds it is a
+ * counter increment; releasing it first, as ctypes does, only to have it taken back costs
+ * more than the rest of the call. Any other FMU is called with the GIL released
+ * (M_RELEASE), as ctypes would: it may run threads that call back into Python.
+ * Nothing here allocates, raises or keeps state: every array is the caller's (numpy,
+ * through the buffer protocol), and the only state that outlives a call (the previous
+ * values of extrapolated inputs and whether there are any) lives in those arrays.
+ *
+ * run(ptrs, meta, in_idx, in_vr, out_idx, out_vr, ext_pos, prev, in_work, out_work,
+ *     values, algorithm, t0, h, k0, n, sys_slots, sys_rows, rec, fmi_ns, timed)
+ *   -> (done, status, route, function)
+ *
+ *   ptrs      uint64 [R][4]   fmi2SetReal, fmi2DoStep, fmi2GetReal, component
+ *   meta      int64  [R][8]   n_in, in_off, n_out, out_off, n_ext, ext_off, have_prev,
+ *                             release (1: release the GIL during this route's calls)
+ *   in_idx    int64           per route: indices into values of its inputs, in order
+ *   in_vr     uint32          per route: value references of its inputs
+ *   out_idx   int64           per route: indices into values of its outputs
+ *   out_vr    uint32          per route: value references of its outputs
+ *   ext_pos   int64           per route: positions within its inputs that are extrapolated
+ *   prev      float64         per route: their values of the previous step
+ *   in_work, out_work float64 scratch, at least the largest n_in and n_out
+ *   values    float64 [V]     the system's value vector
+ *   algorithm int             0 Gauss-Seidel, 1 Jacobi
+ *   t0, h     double          start time and communication step; step k runs from t0 + k*h
+ *   k0, n     int             steps k0 .. k0+n-1
+ *   sys_slots int64 [S]       indices into values of the system inputs
+ *   sys_rows  float64 [n][S]  system inputs at the points k0+1 .. k0+n
+ *   rec       float64 [n][V]  receives values after each step
+ *   fmi_ns    int64 [R]       nanoseconds inside each route's FMI calls (when timed)
+ *
+ * Returns the number of steps completed; when one fails (status > fmi2Warning), its
+ * status, the route and the function (0 set, 1 step, 2 get); otherwise 0, -1, -1.
+ */
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+#include <stdint.h>
+#include <string.h>
+#include <time.h>
+
+typedef int (*set_real_fn)(void *, const unsigned int *, size_t, const double *);
+typedef int (*get_real_fn)(void *, const unsigned int *, size_t, double *);
+typedef int (*do_step_fn)(void *, double, double, int);
+
+enum { M_N_IN, M_IN_OFF, M_N_OUT, M_OUT_OFF, M_N_EXT, M_EXT_OFF, M_HAVE_PREV, M_RELEASE,
+       M_WIDTH };
+enum { FN_SET, FN_STEP, FN_GET };
+
+typedef struct {
+    const uint64_t *ptrs;
+    int64_t *meta;
+    const int64_t *in_idx, *out_idx, *ext_pos, *sys_slots;
+    const unsigned int *in_vr, *out_vr;
+    double *prev, *in_work, *out_work, *values;
+    int64_t *fmi_ns;
+    int timed;
+} Plan;
+
+static int64_t now_ns(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (int64_t)ts.tv_sec * 1000000000 + ts.tv_nsec;
+}
+
+/* fmi2SetReal of route r's inputs, gathered from values (and extrapolated if asked). */
+static int set_inputs(const Plan *p, Py_ssize_t r, int extrapolate)
+{
+    int64_t *m = p->meta + r * M_WIDTH;
+    int64_t n_in = m[M_N_IN];
+    const int64_t *idx = p->in_idx + m[M_IN_OFF];
+    double *buf = p->in_work;
+    for (int64_t j = 0; j < n_in; j++)
+        buf[j] = p->values[idx[j]];
+    if (extrapolate && m[M_N_EXT] > 0) {
+        const int64_t *pos = p->ext_pos + m[M_EXT_OFF];
+        double *prev = p->prev + m[M_EXT_OFF];
+        for (int64_t j = 0; j < m[M_N_EXT]; j++) {
+            double current = buf[pos[j]];
+            if (m[M_HAVE_PREV])
+                buf[pos[j]] = 1.5 * current - 0.5 * prev[j];
+            prev[j] = current;
+        }
+        m[M_HAVE_PREV] = 1;
+    }
+    set_real_fn fn = (set_real_fn)(uintptr_t)p->ptrs[4 * r + 0];
+    void *c = (void *)(uintptr_t)p->ptrs[4 * r + 3];
+    int64_t start = p->timed ? now_ns() : 0;
+    int status;
+    if (m[M_RELEASE]) {
+        Py_BEGIN_ALLOW_THREADS
+        status = fn(c, p->in_vr + m[M_IN_OFF], (size_t)n_in, buf);
+        Py_END_ALLOW_THREADS
+    } else {
+        status = fn(c, p->in_vr + m[M_IN_OFF], (size_t)n_in, buf);
+    }
+    if (p->timed)
+        p->fmi_ns[r] += now_ns() - start;
+    return status;
+}
+
+static int do_step(const Plan *p, Py_ssize_t r, double time, double h)
+{
+    do_step_fn fn = (do_step_fn)(uintptr_t)p->ptrs[4 * r + 1];
+    void *c = (void *)(uintptr_t)p->ptrs[4 * r + 3];
+    int64_t start = p->timed ? now_ns() : 0;
+    int status;
+    if (p->meta[r * M_WIDTH + M_RELEASE]) {
+        Py_BEGIN_ALLOW_THREADS
+        status = fn(c, time, h, 1);
+        Py_END_ALLOW_THREADS
+    } else {
+        status = fn(c, time, h, 1);
+    }
+    if (p->timed)
+        p->fmi_ns[r] += now_ns() - start;
+    return status;
+}
+
+/* fmi2GetReal of route r's outputs, scattered into values. */
+static int get_outputs(const Plan *p, Py_ssize_t r)
+{
+    const int64_t *m = p->meta + r * M_WIDTH;
+    int64_t n_out = m[M_N_OUT];
+    get_real_fn fn = (get_real_fn)(uintptr_t)p->ptrs[4 * r + 2];
+    void *c = (void *)(uintptr_t)p->ptrs[4 * r + 3];
+    int64_t start = p->timed ? now_ns() : 0;
+    int status;
+    if (m[M_RELEASE]) {
+        Py_BEGIN_ALLOW_THREADS
+        status = fn(c, p->out_vr + m[M_OUT_OFF], (size_t)n_out, p->out_work);
+        Py_END_ALLOW_THREADS
+    } else {
+        status = fn(c, p->out_vr + m[M_OUT_OFF], (size_t)n_out, p->out_work);
+    }
+    if (p->timed)
+        p->fmi_ns[r] += now_ns() - start;
+    if (status <= 1) {
+        const int64_t *idx = p->out_idx + m[M_OUT_OFF];
+        for (int64_t j = 0; j < n_out; j++)
+            p->values[idx[j]] = p->out_work[j];
+    }
+    return status;
+}
+
+typedef struct {
+    const char *name;
+    Py_buffer view;
+    Py_ssize_t itemsize;
+    int writable;
+} Arg;
+
+static int check_buffer(Arg *a, Py_ssize_t minimum)
+{
+    if (a->view.len % a->itemsize != 0 || a->view.len / a->itemsize < minimum) {
+        PyErr_Format(PyExc_ValueError, "%s must hold at least %zd items of %zd bytes but "
+                     "has %zd bytes", a->name, minimum, a->itemsize, a->view.len);
+        return -1;
+    }
+    return 0;
+}
+
+static PyObject *run(PyObject *self, PyObject *args)
+{
+    (void)self;
+    Arg a[15] = {
+        {"ptrs", {0}, 8, 0}, {"meta", {0}, 8, 1}, {"in_idx", {0}, 8, 0},
+        {"in_vr", {0}, 4, 0}, {"out_idx", {0}, 8, 0}, {"out_vr", {0}, 4, 0},
+        {"ext_pos", {0}, 8, 0}, {"prev", {0}, 8, 1}, {"in_work", {0}, 8, 1},
+        {"out_work", {0}, 8, 1}, {"values", {0}, 8, 1}, {"sys_slots", {0}, 8, 0},
+        {"sys_rows", {0}, 8, 0}, {"rec", {0}, 8, 1}, {"fmi_ns", {0}, 8, 1},
+    };
+    int algorithm, timed;
+    double t0, h;
+    Py_ssize_t k0, n;
+    if (!PyArg_ParseTuple(args, "y*w*y*y*y*y*y*w*w*w*w*iddnny*y*w*w*p:run",
+                          &a[0].view, &a[1].view, &a[2].view, &a[3].view, &a[4].view,
+                          &a[5].view, &a[6].view, &a[7].view, &a[8].view, &a[9].view,
+                          &a[10].view, &algorithm, &t0, &h, &k0, &n, &a[11].view,
+                          &a[12].view, &a[13].view, &a[14].view, &timed))
+        return NULL;  /* PyArg_ParseTuple released what it had taken */
+
+    PyObject *result = NULL;
+    Py_ssize_t n_routes = a[0].view.len / 32;
+    Py_ssize_t n_values = a[10].view.len / 8;
+    Py_ssize_t n_sys = a[11].view.len / 8;
+    if (check_buffer(&a[0], 0) < 0 || a[0].view.len % 32 != 0)
+        goto done;
+    if (check_buffer(&a[1], n_routes * M_WIDTH) < 0 || check_buffer(&a[12], n * n_sys) < 0 ||
+        check_buffer(&a[13], n * n_values) < 0 || check_buffer(&a[14], n_routes) < 0)
+        goto done;
+    if (n < 0 || (algorithm != 0 && algorithm != 1) || !(h > 0.0)) {
+        PyErr_Format(PyExc_ValueError, "run: n must be >= 0 (was %zd), algorithm 0 or 1 "
+                     "(was %d), h > 0 (was %g)", n, algorithm, h);
+        goto done;
+    }
+    /* every index must stay inside its array: checked once here, not in the loop */
+    const int64_t *meta = (const int64_t *)a[1].view.buf;
+    Py_ssize_t n_in_idx = a[2].view.len / 8, n_out_idx = a[4].view.len / 8;
+    Py_ssize_t n_ext = a[6].view.len / 8;
+    for (Py_ssize_t r = 0; r < n_routes; r++) {
+        const int64_t *m = meta + r * M_WIDTH;
+        int bad = m[M_N_IN] < 0 || m[M_IN_OFF] < 0 || m[M_IN_OFF] + m[M_N_IN] > n_in_idx
+                  || m[M_IN_OFF] + m[M_N_IN] > a[3].view.len / 4
+                  || m[M_N_IN] > a[8].view.len / 8
+                  || m[M_N_OUT] < 0 || m[M_OUT_OFF] < 0
+                  || m[M_OUT_OFF] + m[M_N_OUT] > n_out_idx
+                  || m[M_OUT_OFF] + m[M_N_OUT] > a[5].view.len / 4
+                  || m[M_N_OUT] > a[9].view.len / 8
+                  || m[M_N_EXT] < 0 || m[M_EXT_OFF] < 0 || m[M_EXT_OFF] + m[M_N_EXT] > n_ext
+                  || m[M_EXT_OFF] + m[M_N_EXT] > a[7].view.len / 8;
+        for (int64_t j = 0; !bad && j < m[M_N_IN]; j++) {
+            int64_t i = ((const int64_t *)a[2].view.buf)[m[M_IN_OFF] + j];
+            bad = i < 0 || i >= n_values;
+        }
+        for (int64_t j = 0; !bad && j < m[M_N_OUT]; j++) {
+            int64_t i = ((const int64_t *)a[4].view.buf)[m[M_OUT_OFF] + j];
+            bad = i < 0 || i >= n_values;
+        }
+        for (int64_t j = 0; !bad && j < m[M_N_EXT]; j++) {
+            int64_t i = ((const int64_t *)a[6].view.buf)[m[M_EXT_OFF] + j];
+            bad = i < 0 || i >= m[M_N_IN];
+        }
+        if (bad) {
+            PyErr_Format(PyExc_ValueError, "run: route %zd has an index outside its arrays",
+                         r);
+            goto done;
+        }
+    }
+    for (Py_ssize_t j = 0; j < n_sys; j++) {
+        int64_t i = ((const int64_t *)a[11].view.buf)[j];
+        if (i < 0 || i >= n_values) {
+            PyErr_Format(PyExc_ValueError, "run: system input slot %lld is outside the %zd "
+                         "values", (long long)i, n_values);
+            goto done;
+        }
+    }
+
+    Plan p = {
+        .ptrs = a[0].view.buf, .meta = a[1].view.buf, .in_idx = a[2].view.buf,
+        .in_vr = a[3].view.buf, .out_idx = a[4].view.buf, .out_vr = a[5].view.buf,
+        .ext_pos = a[6].view.buf, .prev = a[7].view.buf, .in_work = a[8].view.buf,
+        .out_work = a[9].view.buf, .values = a[10].view.buf, .sys_slots = a[11].view.buf,
+        .fmi_ns = a[14].view.buf, .timed = timed,
+    };
+    const double *sys_rows = a[12].view.buf;
+    double *rec = a[13].view.buf;
+    Py_ssize_t done_steps = 0;
+    int status = 0, fail_route = -1, fail_fn = -1;
+    for (Py_ssize_t j = 0; j < n && fail_route < 0; j++) {
+        double time = t0 + (double)(k0 + j) * h;
+        if (algorithm == 0) {  /* Gauss-Seidel: set, step, get, slave after slave */
+            for (Py_ssize_t r = 0; r < n_routes; r++) {
+                const int64_t *m = p.meta + r * M_WIDTH;
+                if (m[M_N_IN] > 0 && (status = set_inputs(&p, r, 1)) > 1) {
+                    fail_route = (int)r, fail_fn = FN_SET;
+                    break;
+                }
+                if ((status = do_step(&p, r, time, h)) > 1) {
+                    fail_route = (int)r, fail_fn = FN_STEP;
+                    break;
+                }
+                if (m[M_N_OUT] > 0 && (status = get_outputs(&p, r)) > 1) {
+                    fail_route = (int)r, fail_fn = FN_GET;
+                    break;
+                }
+            }
+        } else {  /* Jacobi: set all, step all, get all */
+            for (Py_ssize_t r = 0; r < n_routes && fail_route < 0; r++)
+                if (p.meta[r * M_WIDTH + M_N_IN] > 0 && (status = set_inputs(&p, r, 0)) > 1)
+                    fail_route = (int)r, fail_fn = FN_SET;
+            for (Py_ssize_t r = 0; r < n_routes && fail_route < 0; r++)
+                if ((status = do_step(&p, r, time, h)) > 1)
+                    fail_route = (int)r, fail_fn = FN_STEP;
+            for (Py_ssize_t r = 0; r < n_routes && fail_route < 0; r++)
+                if (p.meta[r * M_WIDTH + M_N_OUT] > 0 && (status = get_outputs(&p, r)) > 1)
+                    fail_route = (int)r, fail_fn = FN_GET;
+        }
+        if (fail_route >= 0)
+            break;
+        for (Py_ssize_t s = 0; s < n_sys; s++)
+            p.values[p.sys_slots[s]] = sys_rows[j * n_sys + s];
+        memcpy(rec + j * n_values, p.values, (size_t)n_values * sizeof(double));
+        done_steps++;
+    }
+    if (PyErr_Occurred())  /* a logger callback cannot raise, but be sure */
+        goto done;
+    if (fail_route < 0)
+        status = 0;
+    result = Py_BuildValue("(niii)", done_steps, status, fail_route, fail_fn);
+
+done:
+    for (int i = 0; i < 15; i++)
+        PyBuffer_Release(&a[i].view);
+    return result;
+}
+
+static PyMethodDef methods[] = {
+    {"run", run, METH_VARARGS,
+     "run(ptrs, meta, in_idx, in_vr, out_idx, out_vr, ext_pos, prev, in_work, out_work, "
+     "values, algorithm, t0, h, k0, n, sys_slots, sys_rows, rec, fmi_ns, timed) -> "
+     "(done, status, route, function): a block of co-simulation steps, see the source."},
+    {NULL, NULL, 0, NULL},
+};
+
+static struct PyModuleDef module = {
+    PyModuleDef_HEAD_INIT, "_mrsc_stepcore",
+    "The fixed-step loop of cosim.algorithm in C (same numbers, less overhead).", -1, methods,
+    NULL, NULL, NULL, NULL,
+};
+
+PyMODINIT_FUNC PyInit__mrsc_stepcore(void)
+{
+    return PyModule_Create(&module);
+}
