@@ -32,7 +32,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from enum import IntEnum
-from typing import Optional, Sequence, Tuple
+from typing import NamedTuple, Optional, Sequence, Tuple
 
 __all__ = [
     "PAPER_L_F",
@@ -167,11 +167,13 @@ def to_corners(centre: float, pitch: float, roll: float, a: Sequence[float],
     tuple of 4 float
         The corner quantities FL, FR, RL, RR, in the unit of ``centre``.
     """
+    a0, a1, a2, a3 = a
+    s0, s1, s2, s3 = s
     return (
-        centre + a[0] * pitch + s[0] * roll,
-        centre + a[1] * pitch + s[1] * roll,
-        centre + a[2] * pitch + s[2] * roll,
-        centre + a[3] * pitch + s[3] * roll,
+        centre + a0 * pitch + s0 * roll,
+        centre + a1 * pitch + s1 * roll,
+        centre + a2 * pitch + s2 * roll,
+        centre + a3 * pitch + s3 * roll,
     )
 
 
@@ -213,6 +215,8 @@ class ControllerParams:
             )
         _require(0.0 <= self.gamma <= 1.0, f"gamma must be in [0, 1] but was {self.gamma!r}")
         check_geometry(self.l_f, self.l_r, self.b_f, self.b_r)
+        # derived look-up tables of command_currents (not a field: no effect on ==, hash, repr)
+        object.__setattr__(self, "_lookup", _Lookup.of(self))
 
     @property
     def passive_current(self) -> float:
@@ -305,10 +309,15 @@ def hybrid_current(zdot_s: float, zdot_us: float, params: ControllerParams) -> f
     float
         The current, in [i_min, i_max] [A].
     """
+    return _hybrid_value(_skyhook_on(zdot_s, zdot_us), _groundhook_on(zdot_s, zdot_us), params)
+
+
+def _hybrid_value(sky_on: bool, ground_on: bool, params: ControllerParams) -> float:
+    # the hybrid current for the two on/off decisions
     weight = 0.0
-    if _skyhook_on(zdot_s, zdot_us):
+    if sky_on:
         weight += params.gamma
-    if _groundhook_on(zdot_s, zdot_us):
+    if ground_on:
         weight += 1.0 - params.gamma
     return params.i_min + (params.i_max - params.i_min) * weight
 
@@ -320,26 +329,42 @@ def passive_current(params: ControllerParams) -> float:
 
 # --- attitude (angle) controller, eq. (13) ------------------------------------------------------
 
-def _eq13_left_front(theta: float, phi: float, l: float, half_b: float, v: float) -> bool:
-    """Eq. (13) for the left front corner, literally; True means I = I_max, False I = I_min.
+def _eq13_compression(theta: float, phi: float, pitch_arc: float, roll_arc: float) -> bool:
+    """The branch table of eq. (13) for the left front corner, literally.
 
-    ``l`` is l_f and ``half_b`` is b_f/2 for the left front corner; the other corners call this
-    with mirrored angles (see :func:`attitude_current`). The paper's last branch compares
-    ``|l_f*theta|`` with ``b_f/2*phi`` although phi < 0 there, which makes it always true; it
-    needs ``|b_f/2*phi|`` (FMI-NOTES, typos).
+    Returns True for the branches with I = I_max for v < 0 and I = I_min (the paper's 0) for
+    v >= 0 (the corner is in compression and I_max holds it when it keeps compressing), False for
+    those with I_min for v < 0 and I_max for v >= 0 (tension); :func:`_eq13_left_front` applies
+    the sign of v. ``pitch_arc`` is ``|l*theta|`` and ``roll_arc`` is ``half_b*phi`` (the
+    arcs the table compares). The paper's last branch compares ``|l_f*theta|`` with
+    ``b_f/2*phi`` although phi < 0 there, which makes it always true; it needs ``|b_f/2*phi|``
+    (FMI-NOTES, typos).
     """
     if theta < 0.0 and phi < 0.0:
-        return v < 0.0  # v < 0: I_max; v >= 0: I = 0 (I_min)
+        return True  # v < 0: I_max; v >= 0: I = 0 (I_min)
     if theta < 0.0 and phi >= 0.0:
-        if abs(l * theta) >= half_b * phi:
-            return v < 0.0  # v < 0: I_max; v >= 0: I_min
-        return v >= 0.0  # |l*theta| < b/2*phi -- v < 0: I_min; v >= 0: I_max
+        # |l*theta| >= b/2*phi -- v < 0: I_max; v >= 0: I_min
+        # |l*theta| <  b/2*phi -- v < 0: I_min; v >= 0: I_max
+        return pitch_arc >= roll_arc
     if theta >= 0.0 and phi >= 0.0:
-        return v >= 0.0  # v < 0: I_min; v >= 0: I_max
-    # theta >= 0, phi < 0
-    if abs(l * theta) >= abs(half_b * phi):  # typo fix: |b_f/2*phi|
-        return v >= 0.0  # v < 0: I_min; v >= 0: I_max
-    return v < 0.0  # |l*theta| < |b/2*phi| -- v < 0: I_max; v >= 0: I_min
+        return False  # v < 0: I_min; v >= 0: I_max
+    # theta >= 0, phi < 0 (and, since no test above holds for NaN, any NaN angle)
+    # |l*theta| >= |b/2*phi| (typo fix) -- v < 0: I_min; v >= 0: I_max
+    # |l*theta| <  |b/2*phi|            -- v < 0: I_max; v >= 0: I_min
+    return not pitch_arc >= abs(roll_arc)
+
+
+def _eq13_left_front(theta: float, phi: float, l: float, half_b: float, v: float) -> bool:
+    """Eq. (13) for the left front corner; True means I = I_max, False I = I_min.
+
+    ``l`` is l_f and ``half_b`` is b_f/2 for the left front corner; the other corners call this
+    with mirrored angles (see :func:`attitude_current`). The branch table is
+    :func:`_eq13_compression`; in compression the current is I_max for ``v < 0``, in tension
+    for ``v >= 0``.
+    """
+    if _eq13_compression(theta, phi, abs(l * theta), half_b * phi):
+        return v < 0.0
+    return v >= 0.0
 
 
 def _attitude_on(corner: int, theta: float, phi: float, v: float,
@@ -517,6 +542,50 @@ def limit_current(current: float, params: ControllerParams) -> float:
 
 # --- the FMU's call ----------------------------------------------------------------------------
 
+class _Lookup(NamedTuple):
+    """What :func:`command_currents` needs of a :class:`ControllerParams`, computed once.
+
+    ``ControllerParams`` builds it in ``__post_init__`` (as ``params._lookup``) with the spec
+    functions themselves, so every current in it is the value those functions return; the
+    tables are indexed by on/off decisions (False = 0, True = 1).
+    """
+
+    l_f: float  # [m]
+    l_r: float  # [m]
+    half_b_f: float  # b_f/2 [m]
+    half_b_r: float  # b_r/2 [m]
+    on_off: Tuple[float, float]  # (i_min, i_max): i_vertical of the on/off laws, i_attitude [A]
+    passive: Quad  # PASSIVE i_vertical and i_cmd, params.passive_current at every corner [A]
+    limited: Tuple[float, float]  # limit(i_min), limit(i_max): SKYHOOK, GROUNDHOOK i_cmd [A]
+    combined: Tuple[Tuple[float, float], ...]  # [vertical on][attitude on]: limit(mix) [A]
+    hybrid: Tuple[Tuple[float, float], ...]  # [sky on][ground on]: hybrid i_vertical [A]
+    hybrid_limited: Tuple[Tuple[float, float], ...]  # [sky on][ground on]: limit(hybrid) [A]
+
+    @classmethod
+    def of(cls, params: ControllerParams) -> "_Lookup":
+        on_off = (params.i_min, params.i_max)
+        i_passive = params.passive_current
+        hybrid = tuple(tuple(_hybrid_value(sky, ground, params) for ground in (False, True))
+                       for sky in (False, True))
+        return cls(
+            l_f=params.l_f,
+            l_r=params.l_r,
+            half_b_f=0.5 * params.b_f,
+            half_b_r=0.5 * params.b_r,
+            on_off=on_off,
+            passive=(i_passive, i_passive, i_passive, i_passive),
+            limited=tuple(limit_current(i, params) for i in on_off),
+            combined=tuple(tuple(limit_current(mix_currents(i_vertical, i_attitude, params), params)
+                                 for i_attitude in on_off) for i_vertical in on_off),
+            hybrid=hybrid,
+            hybrid_limited=tuple(tuple(limit_current(i, params) for i in row) for row in hybrid),
+        )
+
+
+_PASSIVE, _SKYHOOK, _COMBINED, _GROUNDHOOK = (
+    Strategy.PASSIVE, Strategy.SKYHOOK, Strategy.COMBINED, Strategy.GROUNDHOOK)
+
+
 def command_currents(strategy, params: ControllerParams, theta: float, phi: float,
                      zdot_s: Sequence[float], zdot_us: Sequence[float],
                      v: Sequence[float]) -> Tuple[Quad, Quad, Quad]:
@@ -534,6 +603,44 @@ def command_currents(strategy, params: ControllerParams, theta: float, phi: floa
 
     ``i_attitude`` is eq. (13) for every strategy: it only enters ``i_cmd`` for COMBINED, and is
     returned for the others so that analysts can see what the attitude rule would have asked.
+
+    Implementation. The FMU calls this once per sample (1 kHz), so it is written for speed; the
+    per-corner functions above (:func:`skyhook_current`, :func:`groundhook_current`,
+    :func:`hybrid_current`, :func:`attitude_current`, :func:`mix_currents`,
+    :func:`limit_current`) are its specification, and the unit tests check that it returns
+    exactly what they return composed by hand, for every strategy. It gives the same result bit
+    for bit (the same floating-point operations and decisions), because:
+
+    - the vertical decisions are the spec's expressions, written out per corner: eq. (12)
+      ``zdot_s*(zdot_s - zdot_us) >= 0`` and the groundhook's
+      ``-zdot_us*(zdot_s - zdot_us) >= 0``;
+    - the attitude decisions are the branch table of eq. (13) (:func:`_eq13_compression`) at
+      each corner's mirrored angles (see :func:`attitude_current`), with the sign tests and the
+      arcs computed once for the four corners. Negation is exact in IEEE 754, so the mirrored
+      arcs are ``|l*(-theta)| == |l*theta|`` and ``(b/2)*(-phi) == -((b/2)*phi)`` bit for bit,
+      and a mirrored angle is < 0 exactly when the angle is > 0. For angles that are not NaN
+      exactly one of ``< 0`` and ``>= 0`` holds, so with the corner's mirrored pitch and roll
+      and its roll arc ``r = (b/2)*roll`` the table reads
+
+      =====  =====  ============================================
+      pitch  roll   compression (else tension)
+      =====  =====  ============================================
+      < 0    < 0    always
+      < 0    >= 0   ``|l*theta| >= r``
+      >= 0   >= 0   never
+      >= 0   < 0    ``|l*theta| < |r|``, where ``|r| == -r``
+      =====  =====  ============================================
+
+      (``not x >= y`` is ``x < y`` without NaN). With a NaN angle no sign test holds, so every
+      corner takes the table's last branch, where ``not NaN >= ...`` means compression;
+    - the currents are looked up in ``params._lookup`` (:class:`_Lookup`), which
+      :class:`ControllerParams` computes once with :func:`mix_currents`,
+      :func:`limit_current` and the hybrid formula, instead of once per sample. Mixing reduces
+      to a table of the two decisions because rules (1)-(4) only ever see the vertical
+      (skyhook) and attitude currents exactly i_min or i_max: ``mix_currents`` compares the
+      currents with i_max and i_min to recover those decisions, and its ValueError cannot
+      occur here;
+    - ``strategy`` is converted to a :class:`Strategy` only if it is not one already.
 
     Parameters
     ----------
@@ -567,22 +674,57 @@ def command_currents(strategy, params: ControllerParams, theta: float, phi: floa
     ValueError
         If ``strategy`` is not a valid code.
     """
-    strategy = _as_strategy(strategy)
-    i_attitude = attitude_currents(theta, phi, v, params)
-    if strategy == Strategy.PASSIVE:
-        i_passive = params.passive_current
-        i_vertical = (i_passive, i_passive, i_passive, i_passive)
-        return i_vertical, i_vertical, i_attitude
-    if strategy == Strategy.SKYHOOK or strategy == Strategy.COMBINED:
-        law = skyhook_current
-    elif strategy == Strategy.GROUNDHOOK:
-        law = groundhook_current
-    else:  # Strategy.HYBRID
-        law = hybrid_current
-    i_vertical = tuple(law(zdot_s[k], zdot_us[k], params) for k in range(4))
-    if strategy == Strategy.COMBINED:
-        desired = [mix_currents(i_vertical[k], i_attitude[k], params) for k in range(4)]
+    if strategy.__class__ is not Strategy:
+        strategy = _as_strategy(strategy)
+    (l_f, l_r, half_b_f, half_b_r, on_off, passive, limited, combined, hybrid,
+     hybrid_limited) = params._lookup
+
+    # eq. (13): the branch of each corner (True: compression), see _eq13_compression
+    pitch_f, pitch_r = abs(l_f * theta), abs(l_r * theta)
+    roll_f, roll_r = half_b_f * phi, half_b_r * phi
+    if theta != theta or phi != phi:  # NaN: no sign test holds, the last branch is taken
+        c0 = c1 = c2 = c3 = True
     else:
-        desired = i_vertical
-    i_cmd = tuple(limit_current(i, params) for i in desired)
-    return i_cmd, i_vertical, i_attitude  # type: ignore[return-value]
+        front, rear = theta < 0.0, theta > 0.0  # the corner's (mirrored) pitch angle is < 0
+        left, right = phi < 0.0, phi > 0.0  # the corner's (mirrored) roll angle is < 0
+        c0 = (left or pitch_f >= roll_f) if front else (left and pitch_f < -roll_f)
+        c1 = (right or pitch_f >= -roll_f) if front else (right and pitch_f < roll_f)
+        c2 = (left or pitch_r >= roll_r) if rear else (left and pitch_r < -roll_r)
+        c3 = (right or pitch_r >= -roll_r) if rear else (right and pitch_r < roll_r)
+    v0, v1, v2, v3 = v[0], v[1], v[2], v[3]
+    a0 = v0 < 0.0 if c0 else v0 >= 0.0
+    a1 = v1 < 0.0 if c1 else v1 >= 0.0
+    a2 = v2 < 0.0 if c2 else v2 >= 0.0
+    a3 = v3 < 0.0 if c3 else v3 >= 0.0
+    i_attitude = (on_off[a0], on_off[a1], on_off[a2], on_off[a3])
+    if strategy is _PASSIVE:
+        return passive, passive, i_attitude
+
+    s0, s1, s2, s3 = zdot_s[0], zdot_s[1], zdot_s[2], zdot_s[3]
+    u0, u1, u2, u3 = zdot_us[0], zdot_us[1], zdot_us[2], zdot_us[3]
+    if strategy is _SKYHOOK or strategy is _COMBINED:
+        # eq. (12), _skyhook_on
+        d0 = s0 * (s0 - u0) >= 0.0
+        d1 = s1 * (s1 - u1) >= 0.0
+        d2 = s2 * (s2 - u2) >= 0.0
+        d3 = s3 * (s3 - u3) >= 0.0
+        i_vertical = (on_off[d0], on_off[d1], on_off[d2], on_off[d3])
+        if strategy is _COMBINED:  # limit(mix(i_vertical, i_attitude)), rules (1)-(4)
+            return ((combined[d0][a0], combined[d1][a1], combined[d2][a2], combined[d3][a3]),
+                    i_vertical, i_attitude)
+        return (limited[d0], limited[d1], limited[d2], limited[d3]), i_vertical, i_attitude
+    if strategy is _GROUNDHOOK:
+        # _groundhook_on
+        d0 = -u0 * (s0 - u0) >= 0.0
+        d1 = -u1 * (s1 - u1) >= 0.0
+        d2 = -u2 * (s2 - u2) >= 0.0
+        d3 = -u3 * (s3 - u3) >= 0.0
+        return ((limited[d0], limited[d1], limited[d2], limited[d3]),
+                (on_off[d0], on_off[d1], on_off[d2], on_off[d3]), i_attitude)
+    # Strategy.HYBRID: both decisions, _skyhook_on and _groundhook_on
+    r0, r1, r2, r3 = s0 - u0, s1 - u1, s2 - u2, s3 - u3
+    k0, k1, k2, k3 = s0 * r0 >= 0.0, s1 * r1 >= 0.0, s2 * r2 >= 0.0, s3 * r3 >= 0.0
+    g0, g1, g2, g3 = -u0 * r0 >= 0.0, -u1 * r1 >= 0.0, -u2 * r2 >= 0.0, -u3 * r3 >= 0.0
+    return ((hybrid_limited[k0][g0], hybrid_limited[k1][g1], hybrid_limited[k2][g2],
+             hybrid_limited[k3][g3]),
+            (hybrid[k0][g0], hybrid[k1][g1], hybrid[k2][g2], hybrid[k3][g3]), i_attitude)

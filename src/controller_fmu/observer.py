@@ -290,9 +290,10 @@ def cg_from_corners(corner_values: Sequence[float],
         Heave [m/s^2], pitch [rad/s^2] and roll [rad/s^2] for accelerations (least squares).
     """
     c0, c1, c2, c3 = corner_values
-    return tuple(  # type: ignore[return-value]
-        row[0] * c0 + row[1] * c1 + row[2] * c2 + row[3] * c3 for row in pinv
-    )
+    (h0, h1, h2, h3), (p0, p1, p2, p3), (r0, r1, r2, r3) = pinv
+    return (h0 * c0 + h1 * c1 + h2 * c2 + h3 * c3,
+            p0 * c0 + p1 * c1 + p2 * c2 + p3 * c3,
+            r0 * c0 + r1 * c1 + r2 * c2 + r3 * c3)
 
 
 # --- the observer --------------------------------------------------------------------------------
@@ -305,8 +306,9 @@ STATE_NAMES: Tuple[str, ...] = (
     + ("pitch_angle_z1", "roll_angle_z1")
     + tuple(f"deflection_{c}_derivative_z{k}" for c in ("FL", "FR", "RL", "RR") for k in (1, 2))
 )
-_ANGLE_OFFSET = 4 * len(_CHANNELS)  # 28
-_DERIVATIVE_OFFSET = _ANGLE_OFFSET + 2  # 30
+_N_CHANNELS = len(_CHANNELS)  # 7
+_CHANNEL_INDICES = range(_N_CHANNELS)
+_CORNER_INDICES = range(4)
 
 
 class ObserverOutput(NamedTuple):
@@ -322,21 +324,16 @@ class ObserverOutput(NamedTuple):
     phi_dot: float  # roll rate [rad/s]
 
 
-def _biquad(c: Coefficients, z: List[float], k: int, x: float) -> float:
-    """One second-order section in direct form II transposed; state z[k], z[k+1]."""
+def _second_order_coefficients(c: Coefficients) -> Tuple[float, float, float, float, float]:
+    """``(b0, b1, b2, a1, a2)`` of a second-order section (``a0 == 1``)."""
     (b0, b1, b2), (_, a1, a2) = c
-    y = b0 * x + z[k]
-    z[k] = b1 * x - a1 * y + z[k + 1]
-    z[k + 1] = b2 * x - a2 * y
-    return y
+    return b0, b1, b2, a1, a2
 
 
-def _first_order(c: Coefficients, z: List[float], k: int, x: float) -> float:
-    """One first-order section in direct form II transposed; state z[k]."""
+def _first_order_coefficients(c: Coefficients) -> Tuple[float, float, float]:
+    """``(b0, b1, a1)`` of a first-order section (``a0 == 1``)."""
     (b0, b1), (_, a1) = c
-    y = b0 * x + z[k]
-    z[k] = b1 * x - a1 * y
-    return y
+    return b0, b1, a1
 
 
 class StateObserver:
@@ -350,6 +347,18 @@ class StateObserver:
 
     The whole state is the flat list of :data:`STATE_NAMES` floats of :meth:`get_state`; all
     filters start at rest (zero), which is also what :meth:`reset` restores.
+
+    Implementation. The FMU steps the observer at 1 kHz, so :meth:`advance` is written for
+    speed: the coefficients of the sections are unpacked once here (``_lowpass``,
+    ``_integrator``, ``_leaky``, ``_derivative``: ``(b0, b1, b2, a1, a2)``), and every section
+    is written out in one loop over the channels in direct form II transposed, with the
+    operations in the order of ``y = b0*x + z1; z1 = b1*x - a1*y + z2; z2 = b2*x - a2*y``
+    (first order: ``y = b0*x + z1; z1 = b1*x - a1*y``), so the results are those of one call
+    per section bit for bit. The state is held by state variable rather than by channel: one
+    list per delay (``_lowpass_z1`` ... ``_integrator_z2``, indexed by channel in the order
+    heave, pitch, roll, wheels FL, FR, RL, RR; ``_angle_z1`` for pitch and roll;
+    ``_derivative_z1``, ``_derivative_z2`` by corner), which needs no index arithmetic;
+    :meth:`get_state` and :meth:`set_state` convert it to and from the flat STATE_NAMES order.
 
     Parameters
     ----------
@@ -366,16 +375,39 @@ class StateObserver:
                                        self.params.b_f, self.params.b_r)
         self._pinv = corner_pseudo_inverse(self._a, self._s)
         self._corners = self.params.body_input == BodyAccelerationInput.CORNERS
+        self._from_height = self.params.deflection_rate_from_height
         self._n_body = 4 if self._corners else 3
-        self._z = [0.0] * self.STATE_SIZE
+        self._lowpass = _second_order_coefficients(self.filters.lowpass)
+        self._integrator = _second_order_coefficients(self.filters.integrator)
+        self._leaky = _first_order_coefficients(self.filters.leaky)
+        self._derivative = _second_order_coefficients(self.filters.derivative)
+        self.reset()
 
     def reset(self) -> None:
         """Set every filter state to zero (at rest)."""
-        self._z = [0.0] * self.STATE_SIZE
+        self._set_flat([0.0] * self.STATE_SIZE)
+
+    def _set_flat(self, z: List[float]) -> None:
+        # STATE_NAMES order: per channel lowpass z1, z2, integrator z1, z2; the two angles;
+        # per corner derivative z1, z2
+        self._lowpass_z1 = z[0:28:4]
+        self._lowpass_z2 = z[1:28:4]
+        self._integrator_z1 = z[2:28:4]
+        self._integrator_z2 = z[3:28:4]
+        self._angle_z1 = z[28:30]
+        self._derivative_z1 = z[30:38:2]
+        self._derivative_z2 = z[31:38:2]
 
     def get_state(self) -> List[float]:
         """A copy of the filter state, a flat list of ``STATE_SIZE`` floats (see STATE_NAMES)."""
-        return list(self._z)
+        z = []
+        for k in _CHANNEL_INDICES:
+            z += (self._lowpass_z1[k], self._lowpass_z2[k],
+                  self._integrator_z1[k], self._integrator_z2[k])
+        z += self._angle_z1
+        for k in _CORNER_INDICES:
+            z += (self._derivative_z1[k], self._derivative_z2[k])
+        return z
 
     def set_state(self, state: Sequence[float]) -> None:
         """Restore a state from :meth:`get_state`.
@@ -389,7 +421,7 @@ class StateObserver:
             raise ValueError(
                 f"state must have {self.STATE_SIZE} floats but had {len(state)}"
             )
-        self._z = [float(x) for x in state]
+        self._set_flat([float(x) for x in state])
 
     def step(self, body_acc: Sequence[float], wheel_acc: Sequence[float],
              deflection: Optional[Sequence[float]] = None) -> ObserverOutput:
@@ -412,6 +444,11 @@ class StateObserver:
         -------
         ObserverOutput
             The estimates at this sample.
+
+        Raises
+        ------
+        ValueError
+            If an input has the wrong number of values; the state is then left unchanged.
         """
         if len(body_acc) != self._n_body:
             raise ValueError(
@@ -420,30 +457,55 @@ class StateObserver:
             )
         if len(wheel_acc) != 4:
             raise ValueError(f"wheel_acc must have 4 values but had {len(wheel_acc)}")
+        if self._from_height and (deflection is None or len(deflection) != 4):
+            raise ValueError(
+                "deflection must have 4 values with deflection_rate_from_height but was "
+                f"{deflection!r}"
+            )
+        return ObserverOutput._make(self.advance(body_acc, wheel_acc, deflection))
+
+    def advance(self, body_acc: Sequence[float], wheel_acc: Sequence[float],
+                deflection: Optional[Sequence[float]] = None) -> tuple:
+        """:meth:`step` for callers that pass well-formed inputs (the FMU): no argument checks,
+        and the estimates as a plain tuple in :class:`ObserverOutput` order."""
         if self._corners:
             body_acc = cg_from_corners(body_acc, self._pinv)
-        z = self._z
-        lowpass, integrator = self.filters.lowpass, self.filters.integrator
-        rates = [
-            _biquad(integrator, z, 4 * k + 2, _biquad(lowpass, z, 4 * k, x))
-            for k, x in enumerate((body_acc[0], body_acc[1], body_acc[2],
-                                   wheel_acc[0], wheel_acc[1], wheel_acc[2], wheel_acc[3]))
-        ]
-        zdot_g, theta_dot, phi_dot = rates[0], rates[1], rates[2]
-        theta = _first_order(self.filters.leaky, z, _ANGLE_OFFSET, theta_dot)
-        phi = _first_order(self.filters.leaky, z, _ANGLE_OFFSET + 1, phi_dot)
+        b0, b1, b2, a1, a2 = self._lowpass
+        ib0, ib1, ib2, ia1, ia2 = self._integrator
+        lowpass_z1, lowpass_z2 = self._lowpass_z1, self._lowpass_z2
+        integrator_z1, integrator_z2 = self._integrator_z1, self._integrator_z2
+        inputs = (body_acc[0], body_acc[1], body_acc[2],
+                  wheel_acc[0], wheel_acc[1], wheel_acc[2], wheel_acc[3])
+        rates = [0.0] * _N_CHANNELS
+        for k in _CHANNEL_INDICES:
+            x = inputs[k]
+            y = b0 * x + lowpass_z1[k]  # H_lp
+            lowpass_z1[k] = b1 * x - a1 * y + lowpass_z2[k]
+            lowpass_z2[k] = b2 * x - a2 * y
+            rate = ib0 * y + integrator_z1[k]  # H_v
+            integrator_z1[k] = ib1 * y - ia1 * rate + integrator_z2[k]
+            integrator_z2[k] = ib2 * y - ia2 * rate
+            rates[k] = rate
+        zdot_g, theta_dot, phi_dot, u0, u1, u2, u3 = rates
+        b0, b1, a1 = self._leaky  # H_a
+        angle_z1 = self._angle_z1
+        theta = b0 * theta_dot + angle_z1[0]
+        angle_z1[0] = b1 * theta_dot - a1 * theta
+        phi = b0 * phi_dot + angle_z1[1]
+        angle_z1[1] = b1 * phi_dot - a1 * phi
         zdot_s = to_corners(zdot_g, theta_dot, phi_dot, self._a, self._s)
-        zdot_us = (rates[3], rates[4], rates[5], rates[6])
-        if self.params.deflection_rate_from_height:
-            if deflection is None or len(deflection) != 4:
-                raise ValueError(
-                    "deflection must have 4 values with deflection_rate_from_height but was "
-                    f"{deflection!r}"
-                )
-            derivative = self.filters.derivative
-            v = tuple(_biquad(derivative, z, _DERIVATIVE_OFFSET + 2 * k, deflection[k])
-                      for k in range(4))
+        zdot_us = (u0, u1, u2, u3)
+        if self._from_height:
+            b0, b1, b2, a1, a2 = self._derivative  # H_x
+            derivative_z1, derivative_z2 = self._derivative_z1, self._derivative_z2
+            v = [0.0] * 4
+            for k in _CORNER_INDICES:
+                x = deflection[k]
+                y = b0 * x + derivative_z1[k]
+                derivative_z1[k] = b1 * x - a1 * y + derivative_z2[k]
+                derivative_z2[k] = b2 * x - a2 * y
+                v[k] = y
+            v = tuple(v)
         else:
-            v = (zdot_s[0] - zdot_us[0], zdot_s[1] - zdot_us[1],
-                 zdot_s[2] - zdot_us[2], zdot_s[3] - zdot_us[3])
-        return ObserverOutput(zdot_s, zdot_us, v, theta, phi, zdot_g, theta_dot, phi_dot)
+            v = (zdot_s[0] - u0, zdot_s[1] - u1, zdot_s[2] - u2, zdot_s[3] - u3)
+        return zdot_s, zdot_us, v, theta, phi, zdot_g, theta_dot, phi_dot

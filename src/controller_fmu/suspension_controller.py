@@ -7,8 +7,19 @@ communication step. A ``fmi2DoStep(t, h)`` processes every sample instant in ``(
 with the inputs the master has set (held over the step); its outputs are those of the last
 sample. In a Gauss-Seidel master that sets the controller's inputs to the plant's outputs
 at ``t + h`` before stepping it, the sample at ``t + h`` thus sees the plant at ``t + h``.
+
+Speed: ``do_step`` runs once per communication step of a co-simulation whose whole step
+budget is a few tens of microseconds for all FMUs, so the per-sample path (``_sample``) does no
+per-call set-up: the inputs are gathered by precomputed ``operator.itemgetter`` index lists,
+the observer is advanced by :meth:`observer.StateObserver.advance` (the inputs are well-formed
+by construction, so ``step``'s argument checks and its named tuple are skipped), what depends
+only on the observer's parameters (the sample period, which body accelerometers) is cached by
+``_bind`` whenever ``_rebuild`` replaces the observer, and the outputs are written into the
+output list in place. The arithmetic and the decisions are those of ``StateObserver.step`` and
+``control_laws.command_currents``, so the outputs are the same bit for bit.
 """
 import math
+from operator import itemgetter
 
 from pythonfmu import DefaultExperiment, Fmi2Slave
 
@@ -99,14 +110,22 @@ OUTPUTS = tuple(
 INPUT_NAMES = tuple(v.name for v in INPUTS)
 OUTPUT_NAMES = tuple(v.name for v in OUTPUTS)
 _IN = {n: i for i, n in enumerate(INPUT_NAMES)}
-_BODY_CG = [_IN["a_g"], _IN["alpha_theta"], _IN["alpha_phi"]]
-_BODY_CORNERS = [_IN[f"a_s_{c}"] for c in CORNERS]
-_WHEEL_ACC = [_IN[f"a_us_{c}"] for c in CORNERS]
-_DEFL = [_IN[f"defl_{c}"] for c in CORNERS]
-_V_S = [_IN[f"v_s_{c}"] for c in CORNERS]
-_V_US = [_IN[f"v_us_{c}"] for c in CORNERS]
-_DEFL_RATE = [_IN[f"defl_rate_{c}"] for c in CORNERS]
+
+
+def _inputs(*names):
+    """A function of the input list that returns the tuple of the named inputs."""
+    return itemgetter(*(_IN[n] for n in names))
+
+
+_BODY_CG = _inputs("a_g", "alpha_theta", "alpha_phi")
+_BODY_CORNERS = _inputs(*(f"a_s_{c}" for c in CORNERS))
+_WHEEL_ACC = _inputs(*(f"a_us_{c}" for c in CORNERS))
+_DEFL = _inputs(*(f"defl_{c}" for c in CORNERS))
+_V_S = _inputs(*(f"v_s_{c}" for c in CORNERS))
+_V_US = _inputs(*(f"v_us_{c}" for c in CORNERS))
+_DEFL_RATE = _inputs(*(f"defl_rate_{c}" for c in CORNERS))
 _THETA, _PHI = _IN["theta"], _IN["phi"]
+_floor = math.floor
 
 
 class SuspensionController(Fmi2Slave):
@@ -138,6 +157,7 @@ class SuspensionController(Fmi2Slave):
         self._t0 = 0.0
         self._samples = 0  # samples taken after the one at t0
         self._errors = ErrorLatch(self)
+        self._bind()
         self.default_experiment = DefaultExperiment(start_time=0.0, stop_time=20.0,
                                                     step_size=0.001)
         getters = {n: (lambda i=i: self._u[i]) for i, n in enumerate(INPUT_NAMES)}
@@ -167,19 +187,30 @@ class SuspensionController(Fmi2Slave):
             l_f=self.l_f, l_r=self.l_r, b_f=self.b_f, b_r=self.b_r)
         if params != self._observer.params:
             self._observer = obs.StateObserver(params)
+        self._bind()
+
+    def _bind(self):
+        """Cache what the per-sample code needs of the current observer (it changes only in
+        :meth:`_rebuild`): the sample period and the body accelerometer inputs."""
+        params = self._observer.params
+        self._period = params.sample_period
+        corners = params.body_input == obs.BodyAccelerationInput.CORNERS
+        self._body_acc = _BODY_CORNERS if corners else _BODY_CG
 
     def _sample(self):
-        """One controller sample from the inputs as they stand."""
+        """One controller sample from the inputs as they stand.
+
+        The observer runs whether or not its estimates are used (as it always has: its state
+        is part of the FMU state and ``use_observer`` is read at every sample)."""
         u = self._u
-        corners = self._observer.params.body_input == obs.BodyAccelerationInput.CORNERS
-        body = [u[i] for i in (_BODY_CORNERS if corners else _BODY_CG)]
-        est = self._observer.step(body, [u[i] for i in _WHEEL_ACC], [u[i] for i in _DEFL])
+        est = self._observer.advance(self._body_acc(u), _WHEEL_ACC(u), _DEFL(u))
         if self.use_observer:
-            theta, phi, zs, zus, v = est.theta, est.phi, est.zdot_s, est.zdot_us, est.v
+            zs, zus, v, theta, phi = est[0], est[1], est[2], est[3], est[4]
         else:
             theta, phi = u[_THETA], u[_PHI]
-            zs, zus, v = [u[i] for i in _V_S], [u[i] for i in _V_US], [u[i] for i in _DEFL_RATE]
-        i_cmd, i_vert, i_att = laws.command_currents(self._params.strategy, self._params,
+            zs, zus, v = _V_S(u), _V_US(u), _DEFL_RATE(u)
+        params = self._params
+        i_cmd, i_vert, i_att = laws.command_currents(params.strategy, params,
                                                      theta, phi, zs, zus, v)
         # outputs in OUTPUT_NAMES order: I_cmd x4, I_vertical x4, I_attitude x4, theta, phi,
         # defl_rate_used x4
@@ -216,11 +247,12 @@ class SuspensionController(Fmi2Slave):
     def do_step(self, current_time, step_size):
         if self._errors.refuse_step(current_time, step_size):
             return False
-        period = self._observer.params.sample_period
         # sample instants t0 + k*T in (t, t + h]; the tolerance absorbs rounding of t + h
-        last = math.floor((current_time + step_size - self._t0) / period + 1e-9)
-        while self._samples < last:
-            self._samples += 1
+        last = _floor((current_time + step_size - self._t0) / self._period + 1e-9)
+        samples = self._samples
+        while samples < last:
+            samples += 1
+            self._samples = samples
             self._sample()
         return True
 

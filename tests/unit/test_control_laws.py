@@ -377,3 +377,80 @@ def test_command_currents_accepts_lists():
 def test_command_currents_rejects_a_bad_strategy():
     with pytest.raises(ValueError, match=r"strategy must be one of .* but was 9"):
         command_currents(9, _params(), THETA, PHI, ZS, ZUS, V)
+
+
+# --- command_currents against the per-corner specification ------------------------------------------
+
+def _exact(values):
+    """Floats as hex strings: equal iff bit for bit equal (0.0 and -0.0 differ)."""
+    return tuple(float(x).hex() for x in values)
+
+
+def _by_hand(strategy, params, theta, phi, zs, zus, v):
+    """command_currents composed from the per-corner spec functions (its docstring table)."""
+    i_att = tuple(attitude_current(k, theta, phi, v[k], params) for k in range(4))
+    if strategy == Strategy.PASSIVE:
+        i_vert = (passive_current(params),) * 4
+        return i_vert, i_vert, i_att
+    law = {Strategy.SKYHOOK: skyhook_current, Strategy.COMBINED: skyhook_current,
+           Strategy.GROUNDHOOK: groundhook_current, Strategy.HYBRID: hybrid_current}[strategy]
+    i_vert = tuple(law(zs[k], zus[k], params) for k in range(4))
+    if strategy == Strategy.COMBINED:
+        desired = [mix_currents(i_vert[k], i_att[k], params) for k in range(4)]
+    else:
+        desired = i_vert
+    return tuple(limit_current(i, params) for i in desired), i_vert, i_att
+
+
+SPEC_PARAMS = [
+    _params(),
+    ControllerParams(),  # paper defaults, i_min = 0
+    ControllerParams(i_min=0.3, i_max=0.9, alpha=0.2, gamma=0.8),  # rule (3) below i_min: limit
+    ControllerParams(i_min=-0.0, i_max=2.0, alpha=0.6, gamma=0.0, i_passive=2.0),
+    ControllerParams(gamma=1.0, l_f=1.5, l_r=1.25, b_f=1.0, b_r=1.5),  # dyadic: exact arc ties
+]
+
+
+@pytest.mark.parametrize("params", SPEC_PARAMS)
+def test_command_currents_equals_the_per_corner_spec(params):
+    # command_currents is a fast path (look-up tables, shared sign tests; see its docstring);
+    # the per-corner functions are its specification. Every strategy, random inputs with
+    # exact zeros of both signs, ties of the arcs and of the velocities, and non-finite values.
+    rng = np.random.default_rng(42)
+    special = [0.0, -0.0, np.inf, -np.inf, np.nan, 1e-310, -1e-310]
+    grid = np.arange(-6, 7) / 64.0  # with the dyadic geometry, l*|theta| == b/2*|phi| occurs
+    n = 3000
+    angles = rng.uniform(-0.05, 0.05, (n, 2))
+    tie = rng.random(n) < 0.2
+    angles[tie] = rng.choice(grid, (tie.sum(), 2))
+    velocities = rng.uniform(-1.0, 1.0, (n, 12))
+    same = rng.random(n) < 0.1
+    velocities[same, 4:8] = velocities[same, 0:4]  # zdot_s == zdot_us: r = 0
+    for x in (angles, velocities):
+        mask = rng.random(x.shape) < 0.05
+        x[mask] = rng.choice(special, mask.sum())
+    visited = set()
+    for (theta, phi), vel in zip(angles.tolist(), velocities.tolist()):
+        zs, zus, v = vel[0:4], vel[4:8], vel[8:12]
+        for strategy in Strategy:
+            got = command_currents(strategy, params, theta, phi, zs, zus, v)
+            want = _by_hand(strategy, params, theta, phi, zs, zus, v)
+            assert [_exact(x) for x in got] == [_exact(x) for x in want], \
+                (strategy, theta, phi, zs, zus, v)
+            assert all(type(x) is tuple and len(x) == 4 for x in got)
+            visited.update((strategy, c) for c in set(got[0]))
+    # every strategy produced more than one command (the lookups were all exercised)
+    for strategy in Strategy:
+        if strategy != Strategy.PASSIVE:
+            assert len({c for s, c in visited if s == strategy}) >= 2, strategy
+
+
+def test_lookup_tables_do_not_change_the_parameters_identity():
+    # the derived tables are not a dataclass field: equality, hash and repr are the fields'
+    import dataclasses
+    p = ControllerParams(alpha=0.5)
+    assert "_lookup" not in repr(p) and [f.name for f in dataclasses.fields(p)][0] == "strategy"
+    assert p == ControllerParams(alpha=0.5) and hash(p) == hash(ControllerParams(alpha=0.5))
+    q = dataclasses.replace(p, alpha=0.25, i_max=2.0)  # recomputed for the new values
+    assert command_currents(Strategy.COMBINED, q, THETA, PHI, ZS, ZUS, V)[0] == (
+        2.0, 0.0, 0.25 * 2.0, 0.0)

@@ -9,6 +9,7 @@ import pytest
 import scipy.signal as sig
 
 from controller_fmu import observer as ob
+from controller_fmu.control_laws import corner_arms, to_corners
 from controller_fmu.observer import (
     STATE_NAMES,
     BodyAccelerationInput,
@@ -378,3 +379,92 @@ def test_step_rejects_wrong_input_lengths():
         obs.step((0.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 0.0))
     with pytest.raises(ValueError, match=r"wheel_acc must have 4 values but had 2"):
         obs.step((0.0, 0.0, 0.0), (0.0, 0.0))
+
+
+# --- the fast step against one section at a time -----------------------------------------------------------
+
+def _exact(values):
+    """Floats as hex strings: equal iff bit for bit equal (0.0 and -0.0 differ)."""
+    out = []
+    for x in values:
+        out.extend(_exact(x) if isinstance(x, tuple) else [float(x).hex()])
+    return out
+
+
+class _SectionBySection:
+    """StateObserver.step written the plain way, as the specification of its arithmetic: one
+    call per filter section in direct form II transposed, the state a flat list in STATE_NAMES
+    order, the corner map by control_laws.to_corners."""
+
+    def __init__(self, params):
+        self.params = params
+        self.filters = design_filters(params)
+        self.a, self.s = corner_arms(params.l_f, params.l_r, params.b_f, params.b_r)
+        self.pinv = corner_pseudo_inverse(self.a, self.s)
+        self.z = [0.0] * len(STATE_NAMES)
+
+    def section(self, coefficients, k, x):
+        (b0, *b), (_, *a) = coefficients
+        z = self.z
+        y = b0 * x + z[k]
+        if len(b) == 2:  # second order: state z[k], z[k + 1]
+            z[k] = b[0] * x - a[0] * y + z[k + 1]
+            z[k + 1] = b[1] * x - a[1] * y
+        else:  # first order: state z[k]
+            z[k] = b[0] * x - a[0] * y
+        return y
+
+    def step(self, body, wheels, deflection):
+        f = self.filters
+        if self.params.body_input == BodyAccelerationInput.CORNERS:
+            body = cg_from_corners(body, self.pinv)
+        rates = [self.section(f.integrator, 4 * k + 2, self.section(f.lowpass, 4 * k, x))
+                 for k, x in enumerate(list(body) + list(wheels))]
+        theta = self.section(f.leaky, 28, rates[1])
+        phi = self.section(f.leaky, 29, rates[2])
+        zdot_s = to_corners(rates[0], rates[1], rates[2], self.a, self.s)
+        zdot_us = tuple(rates[3:])
+        if self.params.deflection_rate_from_height:
+            v = tuple(self.section(f.derivative, 30 + 2 * k, deflection[k]) for k in range(4))
+        else:
+            v = tuple(zdot_s[k] - zdot_us[k] for k in range(4))
+        return (zdot_s, zdot_us, v, theta, phi, rates[0], rates[1], rates[2])
+
+
+@pytest.mark.parametrize("body_input", list(BodyAccelerationInput))
+@pytest.mark.parametrize("from_height", [False, True])
+@pytest.mark.parametrize("extra", [{}, dict(sample_period=0.0005, f_c=0.5, f_lowpass=40.0,
+                                            l_f=1.1, l_r=1.6, b_f=1.5, b_r=1.55)])
+def test_step_equals_one_section_at_a_time_bit_for_bit(body_input, from_height, extra):
+    # StateObserver keeps its state by delay and runs the sections in one loop (its docstring);
+    # the results, the state and its STATE_NAMES order must be those of the plain cascade.
+    params = ObserverParams(body_input=body_input, deflection_rate_from_height=from_height,
+                            **extra)
+    rng = np.random.default_rng(7)
+    n_body = 4 if body_input == BodyAccelerationInput.CORNERS else 3
+    ref, obs = _SectionBySection(params), StateObserver(params)
+    for k in range(1500):
+        body = rng.normal(0.0, 3.0, n_body).tolist()
+        wheels = rng.normal(0.0, 30.0, 4).tolist()
+        deflection = rng.normal(0.0, 0.02, 4).tolist()
+        want = ref.step(body, wheels, deflection)
+        if k % 2:
+            got = obs.step(body, wheels, deflection)
+            assert type(got) is ob.ObserverOutput
+        else:  # the FMU's call: the same estimates as a plain tuple
+            got = obs.advance(body, wheels, deflection)
+        assert _exact(got) == _exact(want), k
+        if k % 300 == 0:
+            assert _exact(obs.get_state()) == _exact(ref.z), k
+            restored = StateObserver(params)  # the state round-trips through the flat list
+            restored.set_state(obs.get_state())
+            obs = restored
+
+
+def test_step_refuses_a_missing_deflection_without_touching_the_state():
+    obs = StateObserver(ObserverParams(deflection_rate_from_height=True))
+    obs.step((1.0, 2.0, 3.0), (1.0, 1.0, 1.0, 1.0), (0.1, 0.2, 0.3, 0.4))
+    before = obs.get_state()
+    with pytest.raises(ValueError, match=r"deflection must have 4 values"):
+        obs.step((1.0, 2.0, 3.0), (1.0, 1.0, 1.0, 1.0), (0.1, 0.2))
+    assert obs.get_state() == before
