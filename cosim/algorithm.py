@@ -351,7 +351,10 @@ class FmuSlave:
     """
 
     def __init__(self, name: str, fmu_path: Path, work_dir: Path, model_description=None,
-                 timed: bool = False):
+                 timed: bool = False, unzip_dir: Path | None = None):
+        """``unzip_dir``: the FMU already extracted there (instances of one FMU share it,
+        and the one loaded binary); it is the caller's to remove. Otherwise the FMU is
+        extracted into ``work_dir / name``, removed by :meth:`close`."""
         from fmpy import extract, read_model_description
         from fmpy.fmi2 import FMU2Slave
 
@@ -361,7 +364,9 @@ class FmuSlave:
         if self.md.coSimulation is None:
             raise ValueError(f"{name}: {self.path} is not a co-simulation FMU")
         self.variables = {v.name: v for v in self.md.modelVariables}
-        self.unzip = Path(extract(str(self.path), unzipdir=str(Path(work_dir) / name)))
+        self._own_unzip = unzip_dir is None
+        self.unzip = Path(extract(str(self.path), unzipdir=str(Path(work_dir) / name))) \
+            if unzip_dir is None else Path(unzip_dir)
         self.log_tail = collections.deque(maxlen=20)
         self.time = 0.0
         self._fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=str(self.unzip),
@@ -529,4 +534,5 @@ class FmuSlave:
             self._fmu.freeLibrary()
         finally:
             self._callbacks.close()
-            shutil.rmtree(self.unzip, ignore_errors=True)
+            if self._own_unzip:
+                shutil.rmtree(self.unzip, ignore_errors=True)

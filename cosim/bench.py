@@ -27,7 +27,8 @@ DEFAULT_STEPS = (0.0005, 0.001, 0.002, 0.005)
 
 def _master_figures(system, duration: float, steps, scenario: str, repeats: int) -> dict:
     """Errors from one run per step (the runs are deterministic); times: the best of
-    ``repeats`` runs, wall time including loading, microseconds per step of stepping only."""
+    ``repeats`` runs, wall time the whole ``run()`` call (reading the SSP, loading,
+    initialising, stepping, closing), microseconds per step of stepping only."""
     from cosim.compare import convergence
     from cosim.master import run
     from cosim.road import generate_road
@@ -74,8 +75,9 @@ def _overhead(system, duration: float, scenario: str) -> dict:
     plain = run(system, scenario=scenario, road=road, duration=duration, record=())
     timed = run(system, scenario=scenario, road=road, duration=duration, record=(), timed=True)
     step_s, fmi_s = timed.timing["step_s"], timed.timing["fmi_s"]
-    return {"step_s": plain.timing["step_s"], "load_s": plain.timing["load_s"],
-            "init_s": plain.timing["init_s"], "timed_step_s": step_s, "fmi_s": fmi_s,
+    return {"step_s": plain.timing["step_s"], "read_s": plain.timing["read_s"],
+            "load_s": plain.timing["load_s"], "init_s": plain.timing["init_s"],
+            "close_s": plain.timing["close_s"], "timed_step_s": step_s, "fmi_s": fmi_s,
             "overhead_share": max(0.0, 1.0 - fmi_s / step_s), "loop": timed.loop}
 
 
@@ -122,7 +124,7 @@ def run_bench(system, duration: float = 20.0, steps=DEFAULT_STEPS, scenario: str
     one_ms = next(r for r in figures["master"]["rows"] if abs(r["step_ms"] - 1.0) < 1e-9)
     figures.update({"rtf_1ms": one_ms["rtf"], "us_per_step_1ms": one_ms["us_per_step"],
                     "loop": one_ms["loop"], "overhead_share": over["overhead_share"],
-                    "load_s": over["load_s"] + over["init_s"]})
+                    "load_s": over["read_s"] + over["load_s"] + over["init_s"]})
     if other_masters:
         log("libcosimpy and fmpy's simulate_ssp on the self-contained SSP ...")
         others = bench_other_masters(system, duration=min(duration, 20.0), step=0.001)
@@ -158,13 +160,15 @@ def table(f: dict) -> str:
                      f"{100 * r['body_acc_rms_series_rel_error']:.1f} |")
     o = f["overhead"]
     loop = {"c": "in C (_mrsc_stepcore)", "python": "in Python (the C loop is not installed)"}
-    lines += ["", f"Times: best of {f['master']['repeats']} runs; wall time includes loading "
-                  f"the FMUs; us/step is the stepping alone; the stepping loop runs "
+    lines += ["", f"Times: best of {f['master']['repeats']} runs; wall time is the whole run "
+                  f"(reading the SSP, loading, stepping, closing); us/step is the stepping alone; the stepping loop runs "
                   f"{loop.get(f.get('loop'), f.get('loop'))}.",
               f"- inside FMI calls: {o['fmi_s']:.2f} s of {o['timed_step_s']:.2f} s of "
                   f"stepping: master overhead {100 * f['overhead_share']:.0f} % of the loop",
-              f"- loading and instantiating the six FMUs: {f['load_s']:.2f} s (not in the "
-              f"step times)"]
+              f"- before the first step: {f['load_s']:.3f} s (reading and checking the SSP "
+              f"{o['read_s']:.3f} s, extracting and instantiating the six FMUs "
+              f"{o['load_s']:.3f} s, initialisation {o['init_s']:.3f} s); in the wall times, "
+              f"not in us/step"]
     if "python_loop_1ms" in f:
         pl = f["python_loop_1ms"]
         lines += [f"- the stepping loop in Python at 1 ms: {pl['wall_s']:.2f} s, "
@@ -219,18 +223,20 @@ def _cmd_bench(args) -> int:
 _OTHER_MASTER_CHILD = """
 import json, sys, time
 master, road_ssp, duration, step = sys.argv[1], sys.argv[2], float(sys.argv[3]), float(sys.argv[4])
-started = time.perf_counter()
+# timed from after the imports, as our master's wall time (its modules are imported already)
 if master == "libcosim":
     from libcosimpy.CosimExecution import CosimExecution
     from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
     from libcosimpy.CosimObserver import CosimObserver
     log_output_level(CosimLogLevel.ERROR)
+    started = time.perf_counter()
     execution = CosimExecution.from_ssp_file(ssp_path=road_ssp, step_size=round(step * 1e9))
     execution.add_observer(CosimObserver.create_last_value())
     ok = execution.simulate_until(round(duration * 1e9))
 else:
     from fmpy.ssp.simulation import simulate_ssp
     from cosim.ssp import fmpy_parameter_set
+    started = time.perf_counter()
     simulate_ssp(road_ssp, stop_time=duration, step_size=step,
                  parameter_set=fmpy_parameter_set(road_ssp))
     ok = True
@@ -241,7 +247,8 @@ print(json.dumps({"wall_s": time.perf_counter() - started, "ok": bool(ok)}), flu
 def bench_other_masters(system, duration: float = 20.0, step: float = 0.001) -> dict:
     """Wall time of libcosimpy and of fmpy's ``simulate_ssp`` on the self-contained system
     (``FullVehicleRoad.ssp`` beside ``system``: the same FMUs with the road as an FMU) for
-    ``duration`` s at ``step``, loading included as in our master's wall time.
+    ``duration`` s at ``step``: reading the SSP, loading and stepping, timed from after the
+    imports, as our master's wall time.
 
     Each runs in a child process: with pythonfmu FMUs inside, libcosim's teardown at
     interpreter exit can abort the process ("corrupted double-linked list", seen here

@@ -69,7 +69,10 @@ class RunResult:
     metrics: dict
     n_steps: int
     wall_time_s: float
-    timing: dict = field(default_factory=dict)  # load_s, init_s, step_s, close_s [s]
+    #: [s]: read_s (reading and checking the system), load_s (extracting and instantiating
+    #: the FMUs), init_s (initialisation), step_s (the steps), close_s; wall_time_s is the
+    #: whole call of run(), their sum
+    timing: dict = field(default_factory=dict)
     status: str = "ok"
     error: Optional[str] = None
     csv_path: Optional[Path] = None
@@ -188,6 +191,7 @@ def run(system=DEFAULT_SYSTEM, scenario: Optional[str] = "combined", road=None,
     if algorithm == "jacobi" and extrapolation != "none":
         raise ValueError("extrapolation 'midpoint' is for gauss-seidel; jacobi holds the "
                          "values of t_k (libcosim's algorithm)")
+    called = _time.perf_counter()
     if core not in CORES:
         raise ValueError(f"core must be one of {', '.join(CORES)} but was {core!r}")
     if core == "c" and compiled_core() is None:
@@ -202,10 +206,11 @@ def run(system=DEFAULT_SYSTEM, scenario: Optional[str] = "combined", road=None,
     overrides = dict(parameters or {})
     out_dir = None if out_dir is None else Path(out_dir)
 
-    with open_system(system) as sysd:
+    with open_system(system, check=False) as sysd:
         if replace:
             sysd = replace_components(sysd, replace)
-        problems = check_system(sysd)
+        read = {}  # FMU path -> model description, read once
+        problems = check_system(sysd, model_descriptions=read)
         if problems:
             raise SystemDescriptionError(str(system), problems)
         values_set = dict(parameter_set(sysd, scenario)) if scenario is not None else {}
@@ -228,12 +233,12 @@ def run(system=DEFAULT_SYSTEM, scenario: Optional[str] = "combined", road=None,
                         ((_split(k) if isinstance(k, str) else k, val)
                          for k, val in overrides.items())},
             road=_road_info(road))
-        mds = _model_descriptions(sysd, components)
+        mds = {name: read[Path(c.fmu)] for name, c in components.items()}
         if default_record:  # the default names what this system has (a road FMU, say)
             record = _present(sysd, components, record, mds)
         return _run_loaded(sysd, components, names_order, values_set, road, n_steps, step,
                            algorithm, out_dir, record, every, settings, progress, t0,
-                           extrapolation, timed, mds, core)
+                           extrapolation, timed, mds, core, called)
 
 
 def _present(sysd, components, names, mds) -> tuple:
@@ -304,13 +309,11 @@ def _road_info(road) -> dict:
     return info
 
 
-def _model_descriptions(sysd, components):
-    from fmpy import read_model_description
-    return {name: read_model_description(str(c.fmu)) for name, c in components.items()}
 
 
 def _run_loaded(sysd, components, names_order, values_set, road, n_steps, step, algorithm,
-                out_dir, record, every, settings, progress, t0, extrapolation, timed, mds, core):
+                out_dir, record, every, settings, progress, t0, extrapolation, timed, mds, core,
+                called):
     variables = {name: {v.name: v for v in md.modelVariables} for name, md in mds.items()}
 
     # every parameter of the set must be a parameter of its component (checked before load)
@@ -422,9 +425,13 @@ def _run_loaded(sysd, components, names_order, values_set, road, n_steps, step, 
     status, error = "ok", None
     with contextlib.ExitStack() as stack:
         work = Path(stack.enter_context(tempfile.TemporaryDirectory(prefix="mrsc_run_")))
-        slaves = {}
+        slaves, unzipped = {}, {}
         for name in names_order:
-            slave = FmuSlave(name, components[name].fmu, work, mds[name], timed=timed)
+            fmu = Path(components[name].fmu)
+            if fmu not in unzipped:  # once per FMU file: its instances share it
+                from fmpy import extract
+                unzipped[fmu] = extract(str(fmu), unzipdir=str(work / f"fmu{len(unzipped)}"))
+            slave = FmuSlave(name, fmu, work, mds[name], timed=timed, unzip_dir=unzipped[fmu])
             stack.callback(slave.close)
             slaves[name] = slave
         inputs_of = {name: [(e, c) for (e, c) in sources if e == name] for name in names_order}
@@ -470,8 +477,8 @@ def _run_loaded(sysd, components, names_order, values_set, road, n_steps, step, 
             for obs in observers:
                 obs.close()
     ended = _time.perf_counter()
-    wall = ended - started
-    timing = {"load_s": marks.get("loaded", ended) - started}
+    wall = ended - called
+    timing = {"read_s": started - called, "load_s": marks.get("loaded", ended) - started}
     if "initialised" in marks:
         timing["init_s"] = marks["initialised"] - marks["loaded"]
     if "stepped" in marks:

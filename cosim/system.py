@@ -526,7 +526,8 @@ def _fits(type_: str, value) -> bool:
     return False
 
 
-def check_system(system: System, *, allow_unconnected: Iterable = ()) -> List[Problem]:
+def check_system(system: System, *, allow_unconnected: Iterable = (),
+                 model_descriptions: Optional[dict] = None) -> List[Problem]:
     """Every problem of ``system`` against its FMUs' model descriptions, at once.
 
     Reads each FMU's ``modelDescription.xml`` with ``fmpy.read_model_description``; no
@@ -538,6 +539,9 @@ def check_system(system: System, *, allow_unconnected: Iterable = ()) -> List[Pr
     allow_unconnected : iterable of str or (str, str)
         FMU inputs that may stay unconnected (``"component.variable"`` or a pair); every
         other input must be driven by exactly one connection.
+    model_descriptions : dict, optional
+        ``{FMU path: fmpy ModelDescription}``, filled with what is read here (and used where
+        already there), so that a caller reads each model description once.
 
     Returns
     -------
@@ -560,7 +564,7 @@ def check_system(system: System, *, allow_unconnected: Iterable = ()) -> List[Pr
     # component -> {variable name: fmpy ScalarVariable}; None: FMU missing or unreadable
     variables: Dict[str, Optional[dict]] = {}
     fmu_of: Dict[str, str] = {}
-    read_cache: Dict[Path, object] = {}
+    read_cache: Dict[Path, object] = {} if model_descriptions is None else model_descriptions
     for comp in system.components:
         if comp.name in variables:
             problems.append(Problem(comp.name, None, "component name is used more than once"))
