@@ -21,6 +21,16 @@ same, so the numbers agree with it).
 
 Per step each slave gets one ``set`` (all its connected inputs), one ``do_step`` and one
 ``get`` (all its connected and recorded outputs).
+
+Two loops, one behaviour
+------------------------
+:func:`run_steps` runs blocks of :data:`BLOCK` steps, after each of which the observers get
+the block's values. The loop itself is :class:`_PythonLoop` (the step functions below,
+on any slaves) or, where the package was installed with its C extension and every slave
+is an :class:`FmuSlave`, :class:`_CoreLoop`: the same loop in C (``cosim/_stepcore.c``),
+which calls the FMUs' functions itself and so removes the ctypes call and the numpy
+routing from every FMI call. Both do the same floating-point operations in the same order,
+so they give the same numbers bit for bit (``tests/integration/test_master.py``).
 """
 from __future__ import annotations
 
