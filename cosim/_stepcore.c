@@ -205,10 +205,26 @@ static PyObject *run(PyObject *self, PyObject *args)
     if (check_buffer(&a[1], n_routes * M_WIDTH) < 0 || check_buffer(&a[12], n * n_sys) < 0 ||
         check_buffer(&a[13], n * n_values) < 0 || check_buffer(&a[14], n_routes) < 0)
         goto done;
-    if (n < 0 || (algorithm != 0 && algorithm != 1) || !(h > 0.0)) {
-        PyErr_Format(PyExc_ValueError, "run: n must be >= 0 (was %zd), algorithm 0 or 1 "
-                     "(was %d), h > 0 (was %g)", n, algorithm, h);
+    if (n < 0 || (algorithm != 0 && algorithm != 1)) {
+        PyErr_Format(PyExc_ValueError, "run: n must be >= 0 (was %zd) and algorithm 0 or 1 "
+                     "(was %d)", n, algorithm);
         goto done;
+    }
+    if (!(h > 0.0) || !(t0 == t0)) {  /* PyErr_Format has no %g: the floats as objects */
+        PyObject *h_obj = PyFloat_FromDouble(h), *t0_obj = PyFloat_FromDouble(t0);
+        if (h_obj && t0_obj)
+            PyErr_Format(PyExc_ValueError, "run: h must be > 0 (was %R) and t0 a number "
+                         "(was %R)", h_obj, t0_obj);
+        Py_XDECREF(h_obj);
+        Py_XDECREF(t0_obj);
+        goto done;
+    }
+    for (Py_ssize_t j = 0; j < 4 * n_routes; j++) {
+        if (((const uint64_t *)a[0].view.buf)[j] == 0) {
+            PyErr_Format(PyExc_ValueError, "run: route %zd has a null function or instance "
+                         "pointer", j / 4);
+            goto done;
+        }
     }
     /* every index must stay inside its array: checked once here, not in the loop */
     const int64_t *meta = (const int64_t *)a[1].view.buf;

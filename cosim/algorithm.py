@@ -326,11 +326,12 @@ class _CoreLoop:
         if rows is None:
             slots, rows = self.no_slots, np.zeros((n, 0))
         rows = np.ascontiguousarray(rows, dtype=np.float64)
+        slots = np.ascontiguousarray(slots, dtype=np.int64)
         done, status, route, function = self.native.run(
             self.ptrs, self.meta, self.in_idx, self.in_vr, self.out_idx, self.out_vr,
             self.ext_pos, self.prev, self.in_work, self.out_work, self.values,
-            self.algorithm, self.t0, self.step, k0, n, np.ascontiguousarray(slots), rows,
-            rec, self.fmi_ns, self.timed)
+            self.algorithm, self.t0, self.step, k0, n, slots, rows, rec, self.fmi_ns,
+            self.timed)
         if route < 0:
             return done, None
         slave = self.routes[route].slave

@@ -199,3 +199,40 @@ def test_core_names_are_checked():
         run_steps(routes, values, 1, 0.1, core="fast")
     with pytest.raises(RuntimeError, match="core 'c'"):  # fake slaves have no FMI functions
         run_steps(routes, values, 1, 0.1, core="c")
+
+
+def _core_arguments(**changes):
+    """A one-route plan for _mrsc_stepcore.run whose pointers are not called (n = 0) unless
+    a test asks for steps; every array as run_steps builds it."""
+    z = np.zeros
+    args = dict(ptrs=np.ones((1, 4), dtype=np.uint64),
+                meta=np.array([[1, 0, 1, 0, 0, 0, 0, 0]], dtype=np.int64),
+                in_idx=np.array([0], dtype=np.int64), in_vr=z(1, np.uint32),
+                out_idx=np.array([1], dtype=np.int64), out_vr=z(1, np.uint32),
+                ext_pos=z(0, np.int64), prev=z(0), in_work=z(2), out_work=z(2), values=z(2),
+                algorithm=0, t0=0.0, h=0.001, k0=0, n=0, sys_slots=z(0, np.int64),
+                sys_rows=z(0), rec=z(0), fmi_ns=z(1, np.int64), timed=False)
+    args.update(changes)
+    return list(args.values())
+
+
+@pytest.mark.parametrize("changes, message", [
+    (dict(in_idx=np.array([7], dtype=np.int64)), "route 0 has an index outside its arrays"),
+    (dict(meta=np.array([[3, 0, 1, 0, 0, 0, 0, 0]], dtype=np.int64)),
+     "route 0 has an index outside its arrays"),
+    (dict(h=0.0), r"h must be > 0 \(was 0.0\)"),
+    (dict(h=-0.001), r"h must be > 0 \(was -0.001\)"),
+    (dict(h=float("nan")), r"h must be > 0 \(was nan\)"),
+    (dict(algorithm=2), r"algorithm 0 or 1 \(was 2\)"),
+    (dict(n=2, rec=np.zeros(3)), "rec must hold at least 4 items"),
+    (dict(ptrs=np.zeros((1, 4), dtype=np.uint64)), "route 0 has a null function"),
+    (dict(sys_slots=np.array([9], dtype=np.int64)), "system input slot 9 is outside the 2"),
+])
+def test_the_compiled_loop_refuses_a_bad_plan_by_name(changes, message):
+    from cosim.algorithm import compiled_core
+    core = compiled_core()
+    if core is None:
+        pytest.skip("the compiled loop is not installed")
+    with pytest.raises(ValueError, match=message):
+        core.run(*_core_arguments(**changes))
+    assert core.run(*_core_arguments()) == (0, 0, -1, -1)  # the plan as built: nothing to do
