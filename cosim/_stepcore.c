@@ -79,6 +79,22 @@ static int64_t now_ns(void)
     return (int64_t)ts.tv_sec * 1000000000 + ts.tv_nsec;
 }
 
+/* status = call, for route r: with the GIL released if the route asks for it, and the
+ * time spent added to fmi_ns[r] when timed. */
+#define FMI_CALL(p, r, status, call)                                          \
+    do {                                                                      \
+        int64_t start_ = (p)->timed ? now_ns() : 0;                           \
+        if ((p)->meta[(r) * M_WIDTH + M_RELEASE]) {                           \
+            Py_BEGIN_ALLOW_THREADS                                            \
+            (status) = (call);                                                \
+            Py_END_ALLOW_THREADS                                              \
+        } else {                                                              \
+            (status) = (call);                                                \
+        }                                                                     \
+        if ((p)->timed)                                                       \
+            (p)->fmi_ns[r] += now_ns() - start_;                              \
+    } while (0)
+
 /* fmi2SetReal of route r's inputs, gathered from values (and extrapolated if asked). */
 static int set_inputs(const Plan *p, Py_ssize_t r, int extrapolate)
 {
@@ -101,17 +117,8 @@ static int set_inputs(const Plan *p, Py_ssize_t r, int extrapolate)
     }
     set_real_fn fn = (set_real_fn)(uintptr_t)p->ptrs[4 * r + 0];
     void *c = (void *)(uintptr_t)p->ptrs[4 * r + 3];
-    int64_t start = p->timed ? now_ns() : 0;
     int status;
-    if (m[M_RELEASE]) {
-        Py_BEGIN_ALLOW_THREADS
-        status = fn(c, p->in_vr + m[M_IN_OFF], (size_t)n_in, buf);
-        Py_END_ALLOW_THREADS
-    } else {
-        status = fn(c, p->in_vr + m[M_IN_OFF], (size_t)n_in, buf);
-    }
-    if (p->timed)
-        p->fmi_ns[r] += now_ns() - start;
+    FMI_CALL(p, r, status, fn(c, p->in_vr + m[M_IN_OFF], (size_t)n_in, buf));
     return status;
 }
 
@@ -119,17 +126,8 @@ static int do_step(const Plan *p, Py_ssize_t r, double time, double h)
 {
     do_step_fn fn = (do_step_fn)(uintptr_t)p->ptrs[4 * r + 1];
     void *c = (void *)(uintptr_t)p->ptrs[4 * r + 3];
-    int64_t start = p->timed ? now_ns() : 0;
     int status;
-    if (p->meta[r * M_WIDTH + M_RELEASE]) {
-        Py_BEGIN_ALLOW_THREADS
-        status = fn(c, time, h, 1);
-        Py_END_ALLOW_THREADS
-    } else {
-        status = fn(c, time, h, 1);
-    }
-    if (p->timed)
-        p->fmi_ns[r] += now_ns() - start;
+    FMI_CALL(p, r, status, fn(c, time, h, 1));
     return status;
 }
 
@@ -140,17 +138,8 @@ static int get_outputs(const Plan *p, Py_ssize_t r)
     int64_t n_out = m[M_N_OUT];
     get_real_fn fn = (get_real_fn)(uintptr_t)p->ptrs[4 * r + 2];
     void *c = (void *)(uintptr_t)p->ptrs[4 * r + 3];
-    int64_t start = p->timed ? now_ns() : 0;
     int status;
-    if (m[M_RELEASE]) {
-        Py_BEGIN_ALLOW_THREADS
-        status = fn(c, p->out_vr + m[M_OUT_OFF], (size_t)n_out, p->out_work);
-        Py_END_ALLOW_THREADS
-    } else {
-        status = fn(c, p->out_vr + m[M_OUT_OFF], (size_t)n_out, p->out_work);
-    }
-    if (p->timed)
-        p->fmi_ns[r] += now_ns() - start;
+    FMI_CALL(p, r, status, fn(c, p->out_vr + m[M_OUT_OFF], (size_t)n_out, p->out_work));
     if (status <= 1) {
         const int64_t *idx = p->out_idx + m[M_OUT_OFF];
         for (int64_t j = 0; j < n_out; j++)
@@ -163,7 +152,6 @@ typedef struct {
     const char *name;
     Py_buffer view;
     Py_ssize_t itemsize;
-    int writable;
 } Arg;
 
 static int check_buffer(Arg *a, Py_ssize_t minimum)
@@ -180,11 +168,10 @@ static PyObject *run(PyObject *self, PyObject *args)
 {
     (void)self;
     Arg a[15] = {
-        {"ptrs", {0}, 8, 0}, {"meta", {0}, 8, 1}, {"in_idx", {0}, 8, 0},
-        {"in_vr", {0}, 4, 0}, {"out_idx", {0}, 8, 0}, {"out_vr", {0}, 4, 0},
-        {"ext_pos", {0}, 8, 0}, {"prev", {0}, 8, 1}, {"in_work", {0}, 8, 1},
-        {"out_work", {0}, 8, 1}, {"values", {0}, 8, 1}, {"sys_slots", {0}, 8, 0},
-        {"sys_rows", {0}, 8, 0}, {"rec", {0}, 8, 1}, {"fmi_ns", {0}, 8, 1},
+        {"ptrs", {0}, 8}, {"meta", {0}, 8}, {"in_idx", {0}, 8}, {"in_vr", {0}, 4},
+        {"out_idx", {0}, 8}, {"out_vr", {0}, 4}, {"ext_pos", {0}, 8}, {"prev", {0}, 8},
+        {"in_work", {0}, 8}, {"out_work", {0}, 8}, {"values", {0}, 8}, {"sys_slots", {0}, 8},
+        {"sys_rows", {0}, 8}, {"rec", {0}, 8}, {"fmi_ns", {0}, 8},
     };
     int algorithm, timed;
     double t0, h;

@@ -202,6 +202,17 @@ def compiled_core():
     return _mrsc_stepcore
 
 
+def check_core(core: str) -> None:
+    """ValueError unless ``core`` is one of :data:`CORES` and, for "c", the C loop is
+    installed."""
+    if core not in CORES:
+        raise ValueError(f"core must be one of {', '.join(CORES)} but was {core!r}")
+    if core == "c" and compiled_core() is None:
+        raise ValueError("core 'c': the compiled loop _mrsc_stepcore is not installed (pip "
+                         "install . builds it; it needs a C compiler); core 'auto' or "
+                         "'python' runs the same loop in Python")
+
+
 def run_steps(routes: Sequence[Route], values: np.ndarray, n_steps: int, step: float,
               algorithm: str = "gauss-seidel", t0: float = 0.0,
               inputs: SystemInputs | None = None, observers=(), core: str = "auto",
@@ -220,18 +231,14 @@ def run_steps(routes: Sequence[Route], values: np.ndarray, n_steps: int, step: f
     are the same bit for bit. If a slave fails, the observers have seen every step
     completed before the failure, and its :class:`CosimError` is raised.
     """
-    if core not in CORES:
-        raise ValueError(f"core must be one of {', '.join(CORES)} but was {core!r}")
+    check_core(core)
     if algorithm not in STEPPERS:
         raise ValueError(f"algorithm must be one of {', '.join(ALGORITHMS)} but was "
                          f"{algorithm!r}")
     native = compiled_core() if core != "python" else None
     fit = all(hasattr(r.slave, "fmi_functions") for r in routes)
-    if core == "c" and (native is None or not fit):
-        raise RuntimeError("core 'c': " + ("the compiled loop _mrsc_stepcore is not installed "
-                                           "(pip install . builds it; it needs a C compiler)"
-                                           if native is None else
-                                           "every slave must offer fmi_functions()"))
+    if core == "c" and not fit:
+        raise ValueError("core 'c': every slave must offer fmi_functions(), as FmuSlave does")
     if inputs is not None and len(inputs.slots):
         values[inputs.slots] = inputs.rows(0, 1)[0]
     loop = _CoreLoop(native, routes, values, algorithm, step, t0) if native and fit \
@@ -286,6 +293,8 @@ class _CoreLoop:
     routes at the end, as the Python loop would have left it."""
 
     name = "c"
+    #: positions in a route's row of ``meta``, as the enum in cosim/_stepcore.c
+    N_EXT, HAVE_PREV = 4, 6
 
     def __init__(self, native, routes, values, algorithm, step, t0):
         self.native, self.routes, self.values = native, routes, values
@@ -347,8 +356,8 @@ class _CoreLoop:
             f["add_fmi_time"](ns * 1e-9)
         offset = 0
         for r, m in zip(self.routes, self.meta):
-            n_ext = int(m[4])
-            if n_ext and m[6]:
+            n_ext = int(m[self.N_EXT])
+            if n_ext and m[self.HAVE_PREV]:
                 r._previous = self.prev[offset:offset + n_ext].copy()
             offset += n_ext
 

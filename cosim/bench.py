@@ -25,30 +25,34 @@ from pathlib import Path
 DEFAULT_STEPS = (0.0005, 0.001, 0.002, 0.005)
 
 
-def _master_figures(system, duration: float, steps, scenario: str, repeats: int) -> dict:
-    """Errors from one run per step (the runs are deterministic); times: the best of
-    ``repeats`` runs, wall time the whole ``run()`` call (reading the SSP, loading,
-    initialising, stepping, closing), microseconds per step of stepping only."""
-    from cosim.compare import convergence
+_TIMED_SIGNALS = ("vehicle.a_g", "vehicle.alpha_theta", "vehicle.alpha_phi")
+
+
+def _best_of(system, road, duration: float, step: float, scenario: str, repeats: int,
+             core: str = "auto") -> dict:
+    """Wall time (the whole ``run()`` call: reading the SSP, loading, initialising,
+    stepping, closing) and microseconds per step (stepping only), each the best of
+    ``repeats`` runs."""
     from cosim.master import run
+    runs = [run(system, scenario=scenario, road=road, duration=duration, step=step,
+                record=_TIMED_SIGNALS, core=core) for _ in range(repeats)]
+    wall = min(r.wall_time_s for r in runs)
+    return {"wall_s": wall, "rtf": duration / wall, "loop": runs[0].loop,
+            "us_per_step": 1e6 * min(r.timing["step_s"] for r in runs) / round(duration / step)}
+
+
+def _master_figures(system, duration: float, steps, scenario: str, repeats: int) -> dict:
+    """Errors from one run per step (the runs are deterministic), times from
+    :func:`_best_of`."""
+    from cosim.compare import convergence
     from cosim.road import generate_road
     conv = convergence(system, steps=steps, duration=duration, scenario=scenario)
     road = generate_road("D", 40.0, duration=duration + max(steps), dt=min(min(steps), 0.001),
                          seed=1)
-    rows = []
-    for r in conv["steps"]:
-        h = r["step"]
-        n = round(duration / h)
-        timings = [run(system, scenario=scenario, road=road, duration=duration, step=h,
-                       record=("vehicle.a_g", "vehicle.alpha_theta", "vehicle.alpha_phi"))
-                   for _ in range(repeats)]
-        wall = min(t.wall_time_s for t in timings)
-        step_s = min(t.timing["step_s"] for t in timings)
-        rows.append({
-            "step_ms": h * 1e3, "wall_s": wall, "us_per_step": 1e6 * step_s / n,
-            "rtf": duration / wall, "loop": timings[0].loop,
-            **{k: v for k, v in r.items() if k.endswith("error")},
-        })
+    rows = [{"step_ms": r["step"] * 1e3,
+             **_best_of(system, road, duration, r["step"], scenario, repeats),
+             **{k: v for k, v in r.items() if k.endswith("error")}}
+            for r in conv["steps"]]
     return {"rows": rows, "reference_wall_s": conv["reference_wall_time_s"],
             "repeats": repeats}
 
@@ -56,16 +60,9 @@ def _master_figures(system, duration: float, steps, scenario: str, repeats: int)
 def _python_loop(system, duration: float, scenario: str, repeats: int) -> dict:
     """The same run at 1 ms with the stepping loop in Python (the fallback where the C
     loop is not built): what the C loop saves."""
-    from cosim.master import run
     from cosim.road import generate_road
     road = generate_road("D", 40.0, duration=duration + 0.001, dt=0.001, seed=1)
-    n = round(duration / 0.001)
-    runs = [run(system, scenario=scenario, road=road, duration=duration, core="python",
-                record=("vehicle.a_g", "vehicle.alpha_theta", "vehicle.alpha_phi"))
-            for _ in range(repeats)]
-    wall = min(r.wall_time_s for r in runs)
-    return {"wall_s": wall, "rtf": duration / wall,
-            "us_per_step": 1e6 * min(r.timing["step_s"] for r in runs) / n}
+    return _best_of(system, road, duration, 0.001, scenario, repeats, core="python")
 
 
 def _overhead(system, duration: float, scenario: str) -> dict:

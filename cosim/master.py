@@ -23,8 +23,8 @@ from typing import Optional
 
 import numpy as np
 
-from cosim.algorithm import (ALGORITHMS, CORES, CosimError, FmuSlave, Route, SystemInputs,
-                             compiled_core, initialise, lagging_inputs, run_steps)
+from cosim.algorithm import (ALGORITHMS, CosimError, FmuSlave, Route, SystemInputs, check_core,
+                             initialise, lagging_inputs, run_steps)
 from cosim.metrics import METRICS
 from cosim.observers import (CsvRecorder, MemoryRecorder, MetricsObserver, ProgressObserver,
                              read_result_csv)
@@ -179,6 +179,7 @@ def run(system=DEFAULT_SYSTEM, scenario: Optional[str] = "combined", road=None,
         (the damper forces the plant steps on) are extrapolated linearly to the middle of
         the step; Jacobi always holds the values of t_k, as libcosim does.
     """
+    called = _time.perf_counter()
     step = _positive("step", step, "s")
     duration = _positive("duration", duration, "s")
     if algorithm not in ALGORITHMS:
@@ -191,13 +192,7 @@ def run(system=DEFAULT_SYSTEM, scenario: Optional[str] = "combined", road=None,
     if algorithm == "jacobi" and extrapolation != "none":
         raise ValueError("extrapolation 'midpoint' is for gauss-seidel; jacobi holds the "
                          "values of t_k (libcosim's algorithm)")
-    called = _time.perf_counter()
-    if core not in CORES:
-        raise ValueError(f"core must be one of {', '.join(CORES)} but was {core!r}")
-    if core == "c" and compiled_core() is None:
-        raise ValueError("core 'c': the compiled loop _mrsc_stepcore is not installed (pip "
-                         "install . builds it; it needs a C compiler); core 'auto' or "
-                         "'python' runs the same loop in Python")
+    check_core(core)
     n_steps = _steps(duration, step)
     every = 1 if output_interval is None else _steps(
         _positive("output_interval", output_interval, "s"), step, "output_interval")
@@ -307,8 +302,6 @@ def _road_info(road) -> dict:
         if value is not None:
             info[key] = value
     return info
-
-
 
 
 def _run_loaded(sysd, components, names_order, values_set, road, n_steps, step, algorithm,

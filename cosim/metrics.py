@@ -73,15 +73,11 @@ class MetricsAccumulator:
         self._peak = np.zeros(len(signals))
         self.count = 0
 
-    def add(self, row: np.ndarray) -> None:
-        """One sample of every signal, in the order given at construction."""
-        self._sumsq += row * row
-        np.maximum(self._peak, np.abs(row), out=self._peak)
-        self.count += 1
-
     def add_rows(self, rows: np.ndarray) -> None:
-        """Samples in rows, oldest first: the same sums, bit for bit, as :meth:`add` on
-        each row in turn (``np.cumsum`` adds in order, from the running sum on)."""
+        """Samples of every signal (columns in the order given at construction), one row
+        per sample, oldest first. The sums of squares are added in sample order
+        (``np.cumsum`` from the running sum on), so a run's metrics do not depend on how
+        its samples were split into blocks."""
         if not len(rows):
             return
         squares = np.empty((len(rows) + 1, rows.shape[1]))

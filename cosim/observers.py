@@ -8,7 +8,7 @@ vector at each (one row per point; the loop hands over a block of steps at a tim
   line ``"time","vehicle.a_g",...``), readable by ``fmpy.util.read_csv`` and by pandas.
 - :class:`MemoryRecorder` keeps the same rows in a preallocated array (Python API runs
   without an output folder).
-- :class:`MetricsObserver` feeds :class:`cosim.metrics.MetricsAccumulator` at every
+- :class:`MetricsObserver` feeds :class:`cosim.metrics.MetricsAccumulator` with every
   communication point.
 - :class:`ProgressObserver` drives a tqdm progress bar on an interactive terminal.
 """

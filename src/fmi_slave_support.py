@@ -195,7 +195,6 @@ class ErrorLatch:
         return True
 
 
-_isfinite = math.isfinite
 _INF = math.inf
 
 

@@ -179,25 +179,31 @@ def test_a_failing_slave_stops_the_loop_and_the_observers_keep_every_completed_s
     assert info.value.loop == "python"
 
 
-def test_the_metrics_of_a_block_equal_those_added_row_by_row_bit_for_bit():
+def test_the_metrics_of_blocks_equal_a_row_by_row_accumulation_bit_for_bit():
+    import math
+
     from cosim.metrics import HEADLINE, MetricsAccumulator
     rows = np.random.default_rng(7).normal(size=(2500, 3)) * [1.0, 1e-3, 1e3]
     signals = ["vehicle.a_g", "vehicle.alpha_theta", "vehicle.alpha_phi"]
-    one, blocks = MetricsAccumulator(signals, HEADLINE[:6]), MetricsAccumulator(signals,
-                                                                                 HEADLINE[:6])
+    sumsq, peak = np.zeros(3), np.zeros(3)  # the plain running sums, one sample at a time
     for row in rows:
-        one.add(row)
+        sumsq += row * row
+        peak = np.maximum(peak, np.abs(row))
+    blocks = MetricsAccumulator(signals, HEADLINE[:6])
     for start in range(0, 2500, 700):
         blocks.add_rows(rows[start:start + 700])
-    assert blocks.result() == one.result()  # ==: the same floating-point sums
-    assert one.result()["body_acc_rms"] == pytest.approx(np.sqrt(np.mean(rows[:, 0] ** 2)))
+    got = blocks.result()
+    for j, name in enumerate(("body", "pitch", "roll")):  # ==: the same floating-point sums
+        assert got[f"{name}_acc_rms"] == math.sqrt(sumsq[j] / 2500)
+        assert got[f"{name}_acc_peak"] == peak[j]
+    assert got["body_acc_rms"] == pytest.approx(np.sqrt(np.mean(rows[:, 0] ** 2)))
 
 
 def test_core_names_are_checked():
     routes, values = oscillator([])
     with pytest.raises(ValueError, match="core must be one of auto, c, python but was 'fast'"):
         run_steps(routes, values, 1, 0.1, core="fast")
-    with pytest.raises(RuntimeError, match="core 'c'"):  # fake slaves have no FMI functions
+    with pytest.raises(ValueError, match="core 'c'"):  # fake slaves have no FMI functions
         run_steps(routes, values, 1, 0.1, core="c")
 
 
