@@ -2,7 +2,7 @@
 is written, and again while writing.
 
 Every archive the package unpacks goes through `extract`: an ``.ssp`` in
-`cosim.system.open_system`, each ``.fmu`` that `cosim.master.run` loads. `check_archive`
+`cosim.system.open_system`, each ``.fmu`` that `cosim.master.Execution` loads. `check_archive`
 does the same checks from the zip directory alone (nothing written; `cosim.system`
 checks every FMU of a system with it before reading its model description). A refusal is
 an `ArchiveError` (a ``ValueError``) that names the file, the entry, the figure and the

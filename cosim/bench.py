@@ -50,7 +50,7 @@ def _best_of(system, road, duration: float, step: float, scenario: str, repeats:
     stepping, closing) and microseconds per step (stepping only), each the best of
     ``repeats`` runs; with ``phases`` also the best of each phase of ``RunResult.timing``
     (``read_s``, ``load_s``, ``init_s``, ``step_s``, ``close_s``)."""
-    from cosim.master import run
+    from cosim.car import run
     runs = [run(system, scenario=scenario, road=road, duration=duration, step=step,
                 record=record, core=core) for _ in range(repeats)]
     wall = min(r.wall_time_s for r in runs)
@@ -86,7 +86,7 @@ def _python_loop(system, duration: float, scenario: str, repeats: int) -> dict:
 
 
 def _overhead(system, duration: float, scenario: str) -> dict:
-    from cosim.master import run
+    from cosim.car import run
     from cosim.road import generate_road
     road = generate_road("D", 40.0, duration=duration + 0.001, dt=0.001, seed=1)
     plain = run(system, scenario=scenario, road=road, duration=duration, record=())
@@ -116,7 +116,7 @@ def peak_rss_mb():
 
 _MEMORY_CHILD = _PEAK_RSS + """
 import json, resource, sys, tempfile
-from cosim.master import run
+from cosim.car import run
 from cosim.road import generate_road
 system, duration, step = sys.argv[1], float(sys.argv[2]), float(sys.argv[3])
 road = generate_road("D", 40.0, duration=duration + step, dt=step, seed=1)

@@ -67,10 +67,7 @@ def _parse_replace(items) -> dict:
 
 
 def _road_from_args(args, duration: float):
-    from cosim.master import _positive
     from cosim.road import generate_road, read_road_csv
-    _positive("step", args.step, "s")  # named as the user gave it, before the road uses it
-    _positive("duration", duration, "s")
     if args.road_csv:
         return read_road_csv(args.road_csv, speed_kmh=args.speed_kmh)
     # one step more than the run, so that the last communication point is covered exactly
@@ -79,20 +76,37 @@ def _road_from_args(args, duration: float):
 
 
 def _cmd_run(args) -> int:
+    """Any FMI 2.0 co-simulation SSP; the car (a system with a ``vehicle`` component) gets
+    its road, its default recording and its metrics (cosim.car)."""
+    from cosim import car
     from cosim.algorithm import CosimError
     from cosim.lifecycle import Interrupted, exit_code
-    from cosim.master import run
-    from cosim.plots import plot_run
+    from cosim.master import Execution, TableInputs, run_guarded
     out = Path(args.out)
-    road = _road_from_args(args, args.duration)
+    system = _system_path(args.system)
+    kind = {}
+
+    def work():
+        with Execution(system, duration=args.duration, step=args.step,
+                       algorithm=args.algorithm, extrapolation=args.extrapolation,
+                       output_interval=args.output_interval, core=args.core,
+                       replace=_parse_replace(args.replace)) as ex:
+            common = dict(parameters=_parse_set(args.set), record=args.record or None,
+                          out_dir=out, progress=False if args.no_progress else None)
+            if car.is_car(ex):
+                kind["car"] = True
+                road = _road_from_args(args, args.duration) if ex.system.inputs else None
+                return car.run_on(ex, scenario=args.scenario or "combined", road=road,
+                                  **common)
+            kind["car"] = False
+            inputs = None
+            if args.input:
+                from fmpy.util import read_csv
+                inputs = TableInputs(read_csv(args.input), source=str(args.input))
+            return ex.run(scenario=args.scenario, inputs=inputs, **common)
+
     try:
-        result = run(_system_path(args.system), scenario=args.scenario, road=road,
-                     duration=args.duration,
-                     step=args.step, algorithm=args.algorithm, out_dir=out,
-                     extrapolation=args.extrapolation,
-                     output_interval=args.output_interval, parameters=_parse_set(args.set),
-                     record=args.record or None, progress=False if args.no_progress else None,
-                     replace=_parse_replace(args.replace), core=args.core)
+        result = run_guarded(out, work)
     except (CosimError, Interrupted, OSError) as exc:
         partial = getattr(exc, "result", None)
         if partial is None:
@@ -106,26 +120,34 @@ def _cmd_run(args) -> int:
               f"\"status\": \"{partial.status}\")" if reached is not None else
               f"summary.json in {out} says \"status\": \"{partial.status}\"", file=sys.stderr)
         return exit_code(exc) if isinstance(exc, Interrupted) else 1
-    if not args.no_plot:
+    is_car = kind.get("car", False)
+    scenario = result.settings.scenario
+    drawn = is_car and not args.no_plot
+    if drawn:
+        from cosim.plots import plot_run
+        road = result.settings.inputs
         road_text = (f"road {args.road_csv}" if args.road_csv else
                      f"ISO 8608 class {args.road_class}, {args.speed_kmh:g} km/h, seed "
-                     f"{args.seed}")
+                     f"{args.seed}" if road.get("source") not in (None, "flat") else
+                     "road inside the system")
         display = result.display if result.display is not None else result.data()
         plot_run(display, out / "signals.png",
-                 title=f"{args.scenario}, {road_text}, step {args.step:g} s")
+                 title=f"{scenario}, {road_text}, step {args.step:g} s")
     if args.json:
         print(json.dumps(result.summary(), allow_nan=False))
     else:
         m = result.metrics
-        print(f"{args.scenario}: {result.n_steps} steps in {result.wall_time_s:.2f} s "
+        print(f"{scenario or 'run'}: {result.n_steps} steps in {result.wall_time_s:.2f} s "
               f"({args.duration / result.wall_time_s:.1f} x real time, loop in "
               f"{'C' if result.loop == 'c' else 'Python'})")
         for key in ("body_acc_rms", "pitch_acc_rms", "roll_acc_rms", "body_acc_peak",
                     "pitch_acc_peak", "roll_acc_peak", "susp_travel_peak", "tyre_load_rms"):
             if key in m:
-                print(f"  {key:<18} {m[key]:.4g}")
+                print(f"  {key:<18} {m[key]:.4g} {result.units.get(key, '')}")
+        if not is_car:
+            print(f"  recorded {len(result.units) - 1} signals")
         print(f"wrote {out / 'timeseries.csv'}, {out / 'summary.json'}"
-              + ("" if args.no_plot else f", {out / 'signals.png'}"))
+              + (f", {out / 'signals.png'}" if drawn else ""))
     return 0
 
 
@@ -234,12 +256,22 @@ def make_parser() -> argparse.ArgumentParser:
     p.add_argument("--force", action="store_true", help="rebuild even if up to date")
     p.set_defaults(func=_cmd_build)
 
-    p = sub.add_parser("run", help="run the full vehicle system on a road")
+    p = sub.add_parser("run", help="run an SSP system: the full vehicle on a road, or any "
+                                   "FMI 2.0 co-simulation system",
+                       description="Run an SSP system of FMI 2.0 co-simulation FMUs. The "
+                                   "car (a system with a 'vehicle' component) is driven over "
+                                   "a road and gets the paper's metrics; any other system "
+                                   "runs as it is, its own inputs fed by --input, recording "
+                                   "every output.")
     p.add_argument("--system", default=str(DEFAULT_FMU_DIR / "FullVehicle.ssp"),
                    help="SSP file (default: fmus/FullVehicle.ssp)")
-    p.add_argument("--scenario", default="combined",
-                   help="parameter set of the SSP: passive, skyhook, combined, groundhook, "
-                        "hybrid (default: combined)")
+    p.add_argument("--scenario", default=None,
+                   help="parameter set of the SSP; the car's: passive, skyhook, combined, "
+                        "groundhook, hybrid (default: combined for the car, none otherwise)")
+    p.add_argument("--input", metavar="CSV",
+                   help="a system that is not the car: a CSV (time first, one column per "
+                        "system input) that feeds the system's own inputs, linearly "
+                        "interpolated")
     p.add_argument("--road-class", default="D", help="ISO 8608 class A..H (default: D)")
     p.add_argument("--speed-kmh", type=float, default=40.0, help="vehicle speed (default: 40)")
     p.add_argument("--seed", type=int, default=1, help="road seed (default: 1)")
@@ -259,8 +291,8 @@ def make_parser() -> argparse.ArgumentParser:
                    help="the stepping loop: in C where it is installed (default), or "
                         "always C, or Python; the numbers are the same")
     p.add_argument("--record", action="extend", nargs="+", metavar="COMPONENT.VARIABLE",
-                   help="variables to record, repeatable (default: what the paper's "
-                        "evaluation needs)")
+                   help="variables to record, repeatable (default: the car: what the "
+                        "paper's evaluation needs; any other system: every output)")
     p.add_argument("--set", action="extend", nargs="+", metavar="COMPONENT.VARIABLE=VALUE",
                    help="parameter overrides on top of the scenario, repeatable; each value "
                         "is read as its variable's type (true/false, a whole number, a "

@@ -140,7 +140,7 @@ def compare(system, seeds=5, duration: float = 20.0, step: float = 0.001,
     """Run the controllers on ``seeds`` roads (an int: seeds 1..N; or a sequence of seeds)."""
     from scipy.signal import welch
 
-    from cosim.master import run
+    from cosim.car import run
     from cosim.road import generate_road
 
     seed_list = tuple(range(1, int(seeds) + 1)) if isinstance(seeds, int) else tuple(seeds)
@@ -339,7 +339,7 @@ def convergence(system, steps=CONVERGENCE_STEPS, duration: float = 5.0, seed: in
     difference of the time series at the instants both have (multiples of the larger of
     the step and the controller's 1 ms sample period), relative to the reference's RMS.
     """
-    from cosim.master import run
+    from cosim.car import run
     from cosim.reference import simulate_reference
     from cosim.road import generate_road
 

@@ -48,7 +48,7 @@ deflection rate) is computed when it is read, from the inputs as they stand, so 
 of the connections matters. `exchange_order` lists them so that every output is read
 before any input it depends on is set: then every input gets the value its source had
 right after its step, which is exactly the Jacobi exchange of libcosim and of
-``cosim.master.run(..., algorithm="jacobi")``. (When no such order exists, an algebraic
+``cosim.car.run(..., algorithm="jacobi")``. (When no such order exists, an algebraic
 loop of direct feed-through, `exchange_order` raises.)
 
 Two differences remain, both explained and measured by the tests:

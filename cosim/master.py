@@ -1,11 +1,16 @@
-"""The co-simulation master's Python API: load a system, pick a parameter set, give a road,
-run, get a structured result.
+"""The co-simulation master: runs any FMI 2.0 co-simulation system an SSP describes.
 
-    from cosim.master import run
-    from cosim.road import generate_road
-    result = run("fmus/FullVehicle.ssp", scenario="combined",
-                 road=generate_road("D", 40.0, duration=20.0, seed=1), duration=20.0)
-    result.metrics["body_acc_rms"], result.data()["vehicle.a_g"]
+    from cosim.master import simulate
+    result = simulate("fmus/MySystem.ssp", duration=10.0, step=0.01, out_dir="out")
+    result.data()["plant.y"], result.units["plant.y"]
+
+It knows no domain. An :class:`Execution` reads and checks the system (no FMU loaded),
+then loads the FMUs, binds their connections, sets the parameters, initialises, steps and
+frees them; observers watch the value vector as the run goes (recorders, a progress bar,
+and whatever a layer on top adds, such as the car's metrics in :mod:`cosim.car`). Inputs
+of the system itself (its SSD-level input connectors) are fed by an input source
+(:class:`TableInputs`, or any object with the same four members); every other input must
+be connected, and each one that is not is named before anything loads.
 
 The master reaches the FMUs only through the ``.fmu`` files named by the SSP system and
 fmpy: it never imports the FMUs' Python packages.
@@ -20,7 +25,7 @@ import shutil
 import time as _time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Optional
+from typing import Optional, Protocol, Sequence
 
 import numpy as np
 
@@ -28,26 +33,71 @@ from cosim.algorithm import (ALGORITHMS, CosimError, FmuSlave, Route, SystemInpu
                              initialise, lagging_inputs, run_steps)
 from cosim.lifecycle import (Interrupted, OutputFolder, check_signals, deferred_signals,
                              os_error_message, temporary_directory)
-from cosim.metrics import METRICS
-from cosim.params import check_value
-from cosim.observers import (CsvRecorder, EnvelopeObserver, MemoryRecorder, MetricsObserver,
-                             ProgressObserver, read_result_csv)
-from cosim.system import SystemDescriptionError, check_system, open_system, parameter_set
+from cosim.observers import (CsvRecorder, EnvelopeObserver, MemoryRecorder, ProgressObserver,
+                             read_result_csv)
+from cosim.params import ParameterError, check_value
+from cosim.system import (Problem, SystemDescriptionError, _did_you_mean, check_system,
+                          open_system, parameter_set)
 
-DEFAULT_SYSTEM = Path("fmus") / "FullVehicle.ssp"
-#: Gauss-Seidel order: the plant steps on the damper forces of t_k, the controller samples
-#: the plant at t_{k+1}, the dampers give the forces of t_{k+1} (see cosim.algorithm).
-DEFAULT_ORDER = ("vehicle", "controller", "damper_FL", "damper_FR", "damper_RL", "damper_RR")
-CORNERS = ("FL", "FR", "RL", "RR")
-#: What the paper's evaluation needs, recorded by default.
-DEFAULT_RECORD = (
-    ("road_FL", "road_FR", "road_RL", "road_RR")
-    + tuple(f"vehicle.{n}" for n in ("z_g", "theta", "phi", "a_g", "alpha_theta", "alpha_phi"))
-    + tuple(f"vehicle.{k}_{c}" for k in ("defl", "defl_rate", "tyre_load_dyn") for c in CORNERS)
-    + tuple(f"damper_{c}.{k}" for k in ("F", "I_eff") for c in CORNERS)
-    + tuple(f"controller.I_cmd_{c}" for c in CORNERS)
-)
 EXTRAPOLATIONS = ("midpoint", "none")
+
+
+class InputSource(Protocol):
+    """What feeds a system's own input connectors.
+
+    ``names``: the input connectors it gives values for; ``span``: ``(first, last)`` time
+    it covers [s]; ``sample(times)``: the values at ``times`` (inside the span), an array of
+    shape ``(len(times), len(names))``; ``describe()``: a JSON-able dict for
+    ``summary.json``."""
+
+    names: Sequence[str]
+    span: tuple
+
+    def sample(self, times: np.ndarray) -> np.ndarray: ...
+
+    def describe(self) -> dict: ...
+
+
+class TableInputs:
+    """System inputs from a table, linearly interpolated between its rows.
+
+    ``table``: a numpy structured array with a ``time`` field first (what
+    ``fmpy.simulate_fmu`` takes as ``input`` and ``fmpy.util.read_csv`` returns), or a dict
+    ``{"time": t, name: values, ...}``; times strictly increasing."""
+
+    def __init__(self, table, source: str = "table"):
+        if isinstance(table, np.ndarray) and table.dtype.names:
+            names = list(table.dtype.names)
+            columns = {n: np.asarray(table[n], dtype=float) for n in names}
+        else:
+            columns = {str(k): np.asarray(v, dtype=float) for k, v in dict(table).items()}
+            names = list(columns)
+        if not names or names[0] != "time":
+            raise ValueError(f"input table: the first column must be 'time' but the columns "
+                             f"are {names}")
+        self.time = columns.pop("time")
+        if self.time.ndim != 1 or len(self.time) < 2 or not np.all(np.isfinite(self.time)) \
+                or np.any(np.diff(self.time) <= 0):
+            raise ValueError("input table: time must hold at least two finite, strictly "
+                             "increasing values")
+        for name, values in columns.items():
+            if values.shape != self.time.shape or not np.all(np.isfinite(values)):
+                raise ValueError(f"input table: column {name!r} must hold {len(self.time)} "
+                                 "finite values, one per time")
+        self.names = tuple(columns)
+        self._values = np.column_stack([columns[n] for n in self.names]) if self.names \
+            else np.empty((len(self.time), 0))
+        self.span = (float(self.time[0]), float(self.time[-1]))
+        self.source = source
+
+    def sample(self, times: np.ndarray) -> np.ndarray:
+        return np.column_stack([np.interp(times, self.time, self._values[:, j])
+                                for j in range(len(self.names))]) if self.names \
+            else np.empty((len(times), 0))
+
+    def describe(self) -> dict:
+        return {"source": self.source, "names": list(self.names),
+                "span_s": [self.span[0], self.span[1]]}
 
 
 @dataclass(frozen=True)
@@ -55,7 +105,7 @@ class RunSettings:
     """Everything that defines a run, as written to ``summary.json``."""
 
     system: str
-    scenario: str
+    scenario: Optional[str]  # the SSP parameter set applied (None: the FMUs' own values)
     duration: float  # [s]
     step: float  # communication step [s]
     algorithm: str
@@ -63,7 +113,7 @@ class RunSettings:
     output_interval: float  # [s]
     order: tuple
     parameters: dict = field(default_factory=dict)  # overrides "component.variable" -> value
-    road: dict = field(default_factory=dict)
+    inputs: dict = field(default_factory=dict)  # what fed the system inputs (describe())
     replaced: dict = field(default_factory=dict)  # component -> FMU path put in its place
 
 
@@ -223,7 +273,8 @@ def check_room(n_rows: int, n_columns: int, out_dir=None, interval: float = 0.0)
 
 def _positive(name, value, unit):
     """``value`` as a float if it is a finite number > 0, else ValueError naming it."""
-    if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+    if not (isinstance(value, (int, float)) and not isinstance(value, bool)
+            and math.isfinite(value) and value > 0):
         raise ValueError(f"{name} must be a finite number > 0 {unit} but was {value}")
     return float(value)
 
@@ -244,89 +295,95 @@ def _split(name: str):
     return None, name
 
 
-def run(system=DEFAULT_SYSTEM, scenario: Optional[str] = "combined", road=None,
-        duration: float = 20.0, step: float = 0.001, algorithm: str = "gauss-seidel",
-        out_dir=None, record=None, output_interval: Optional[float] = None,
-        parameters: Optional[dict] = None, order=None, progress: Optional[bool] = None,
-        t0: float = 0.0, extrapolation: Optional[str] = None,
-        replace: Optional[dict] = None, timed: bool = False, core: str = "auto") -> RunResult:
-    """Run the system and return its metrics and recorded time series.
+def _key(key):
+    """An override's key, ``"component.variable"`` or ``(component, variable)``."""
+    return _split(key) if isinstance(key, str) else tuple(key)
 
-    Parameters
-    ----------
-    system : path
-        SSP file (or folder with ``SystemStructure.ssd``), default ``fmus/FullVehicle.ssp``.
-    scenario : str or None
-        Parameter set of the SSP to apply (``passive``, ``skyhook``, ``combined``, ...);
-        None applies none (the FMUs' own defaults).
-    road : cosim.road.RoadProfile
-        Feeds the system's input connectors of the same names (``road_FL`` ...); must cover
-        ``[t0, t0 + duration]``. None: a flat road (all inputs 0).
-    duration, step : float
-        Simulated time and communication step [s]; duration a whole number of steps.
-    algorithm : "gauss-seidel" or "jacobi"
-    out_dir : path or None
-        Where ``timeseries.csv`` and ``summary.json`` go; None keeps the rows in memory.
-    record : sequence of "component.variable" names, default :data:`DEFAULT_RECORD`
-    output_interval : float, default ``step``
-        Recording interval [s], a whole number of steps.
-    parameters : dict, optional
-        Overrides on top of the scenario, ``{"controller.alpha": 0.6, ...}``.
-    order : sequence of component names, default :data:`DEFAULT_ORDER`
-        Gauss-Seidel order; components not named step after, in the SSD's order.
-    progress : bool or None
-        Progress bar; None: only on an interactive terminal.
-    replace : dict, optional
-        ``{"controller": "Other.fmu"}``: run the system with another FMU in place of a
-        component. Its interface must fit every connection of that component (each missing
-        or mismatched variable is named); the scenario's values for that component are
-        applied where the new FMU has a parameter of that name and dropped (logged) where
-        it has not.
-    timed : bool
-        Also measure the time spent inside the per-step FMI calls (``timing["fmi_s"]``);
-        for the benchmark, it adds a little overhead of its own.
-    core : "auto", "c" or "python"
-        The stepping loop: in C (``_mrsc_stepcore``, built when the package is installed),
-        in Python, or in C where it is installed ("auto"). Both give the same numbers bit
-        for bit; ``RunResult.loop`` tells which ran.
-    extrapolation : "midpoint" or "none"
-        Gauss-Seidel only (default "midpoint"): inputs whose source steps later in the sweep
-        (the damper forces the plant steps on) are extrapolated linearly to the middle of
-        the step; Jacobi always holds the values of t_k, as libcosim does.
 
-    Faults
-    ------
-    A value that the run cannot take (a parameter of the wrong type or outside its declared
-    range, an unknown name, a road too short), recorded rows that would not fit (in memory
-    without ``out_dir``: `max_memory_bytes`, ``MRSC_MAX_MEMORY_BYTES``; on the disk of
-    ``out_dir``: `check_room`) and an FMU that `cosim.archive` refuses (a zip bomb, an
-    absolute or ``..`` entry, not a zip) raise ``ValueError`` before any FMU loads;
-    an FMU that fails raises :class:`cosim.algorithm.CosimError`; an operating-system
-    error while the results are written (a full disk) raises that ``OSError``; SIGINT or
-    SIGTERM during the run stops it after the current block of steps and raises
-    :class:`cosim.lifecycle.Interrupted` (a KeyboardInterrupt, never a CosimError: the
-    signal is kept out of the FMU calls). In the last three cases the exception's
-    ``result`` is the :class:`RunResult` up to there (``status`` "failed" or
-    "interrupted"), the CSV ends at a whole row, every FMU is freed and every temporary
-    folder removed.
+def parameter_problems(system, variables: dict, values: dict):
+    """The one check of parameter values against a loaded system, wherever they come from
+    (a ``.ssv`` parameter set, ``--set``, ``parameters=``, a sweep's grid).
 
-    ``out_dir`` belongs to one run at a time (:class:`cosim.lifecycle.OutputFolder`; a
-    second run into it is refused, naming the first). A run refused before it starts
-    leaves ``summary.json`` with ``"status": "refused"`` and the reason, never the "ok" of
-    an earlier run.
-    """
-    args = (system, scenario, road, duration, step, algorithm, out_dir, record,
-            output_interval, parameters, order, progress, t0, extrapolation, replace, timed,
-            core)
+    ``variables``: ``{component: {name: fmpy ModelVariable}}``; ``values``:
+    ``{(component, variable) or "component.variable": value}``. Returns ``(start values
+    {component: {variable: value as the FMU takes it}}, [Problem, ...])``: each problem is
+    located at its component and variable (an unknown component, a variable that is not a
+    parameter or input, with the closest name; a value of the wrong type or outside the
+    declared range, `cosim.params.check_value`)."""
+    start = {c.name: {} for c in system.components}
+    problems = []
+    for key, value in values.items():
+        element, variable = _key(key)
+        if element is None:
+            problems.append(Problem(None, variable, "a parameter is named "
+                                    "component.variable"))
+            continue
+        if element not in start:
+            problems.append(Problem(element, variable, f"unknown component {element!r}; the "
+                                    f"system has {sorted(start)}"))
+            continue
+        var = variables[element].get(variable)
+        if var is None or var.causality not in ("parameter", "input"):
+            settable = [f"{element}.{v}" for v, d in variables[element].items()
+                        if d.causality in ("parameter", "input")]
+            hint = _did_you_mean(f"{element}.{variable}", settable)
+            problems.append(Problem(element, variable, f"{element} has no parameter "
+                                    f"{variable!r}{hint}"))
+            continue
+        try:
+            start[element][variable] = check_value(var, value, f"{element}.{variable}")
+        except ParameterError as exc:  # "c.v must be ... but was x" -> "must be ..."
+            text, prefix = str(exc), f"{element}.{variable} "
+            problems.append(Problem(element, variable,
+                                    text[len(prefix):] if text.startswith(prefix) else text))
+    return start, problems
+
+
+def check_parameters(system, variables: dict, values: dict) -> dict:
+    """`parameter_problems`, raising a `ParameterError` that lists every problem (one per
+    line, ``parameter component.variable: ...``); returns the start values."""
+    start, problems = parameter_problems(system, variables, values)
+    if problems:
+        raise ParameterError("\n".join(
+            f"{p.element}.{p.connector} {p.message}" if p.message.startswith("must be ")
+            else f"parameter {p}" for p in problems))
+    return start
+
+
+def system_parameters(system, scenario: Optional[str] = None,
+                      parameters: Optional[dict] = None) -> dict:
+    """The parameter values a run of ``system`` sets: parameter set ``scenario`` (None:
+    none) with ``parameters`` on top, checked against the FMUs (`check_parameters`), as
+    ``{(component, variable): value as the FMU takes it}``."""
+    read = {}
+    with open_system(system, check=False) as sysd:
+        problems = check_system(sysd, model_descriptions=read)
+        if problems:
+            raise SystemDescriptionError(str(system), problems)
+        variables = {c.name: {v.name: v for v in read[Path(c.fmu)].modelVariables}
+                     for c in sysd.components}
+        values = dict(parameter_set(sysd, scenario)) if scenario is not None else {}
+        for key, value in (parameters or {}).items():
+            values[_key(key)] = value
+        start = check_parameters(sysd, variables, values)
+    return {(c, v): value for c, given in start.items() for v, value in given.items()}
+
+
+def run_guarded(out_dir, work, command: str = "mr-cosim run"):
+    """``work()`` with SIGINT/SIGTERM held to the points between blocks of steps, and
+    ``out_dir`` (if any) held by this run alone (:class:`cosim.lifecycle.OutputFolder`): a
+    second run into it is refused, naming the first. A run refused before it starts leaves
+    ``summary.json`` with ``"status": "refused"`` and the reason, never the "ok" of an
+    earlier run."""
     with deferred_signals():
         if out_dir is None:
-            return _run(*args)
-        with OutputFolder(out_dir, command="mr-cosim run"):
+            return work()
+        with OutputFolder(out_dir, command=command):
             summary = Path(out_dir) / "summary.json"
             with contextlib.suppress(FileNotFoundError):
                 summary.unlink()
             try:
-                return _run(*args)
+                return work()
             except Exception as exc:
                 if not summary.exists():  # refused before it started
                     with contextlib.suppress(OSError):
@@ -336,81 +393,414 @@ def run(system=DEFAULT_SYSTEM, scenario: Optional[str] = "combined", road=None,
                 raise
 
 
-def _run(system, scenario, road, duration, step, algorithm, out_dir, record, output_interval,
-         parameters, order, progress, t0, extrapolation, replace, timed, core) -> RunResult:
-    called = _time.perf_counter()
-    step = _positive("step", step, "s")
-    duration = _positive("duration", duration, "s")
-    if algorithm not in ALGORITHMS:
-        raise ValueError(f"algorithm must be one of {', '.join(ALGORITHMS)} but was {algorithm!r}")
-    if extrapolation is None:
-        extrapolation = "midpoint" if algorithm == "gauss-seidel" else "none"
-    if extrapolation not in EXTRAPOLATIONS:
-        raise ValueError(f"extrapolation must be one of {', '.join(EXTRAPOLATIONS)} but was "
-                         f"{extrapolation!r}")
-    if algorithm == "jacobi" and extrapolation != "none":
-        raise ValueError("extrapolation 'midpoint' is for gauss-seidel; jacobi holds the "
-                         "values of t_k (libcosim's algorithm)")
-    check_core(core)
-    n_steps = _steps(duration, step)
-    every = 1 if output_interval is None else _steps(
-        _positive("output_interval", output_interval, "s"), step, "output_interval")
-    default_record = record is None
-    record = tuple(DEFAULT_RECORD if record is None else record)
-    overrides = dict(parameters or {})
-    out_dir = None if out_dir is None else Path(out_dir)
+def simulate(system, *, duration: float, step: float, scenario: Optional[str] = None,
+             parameters: Optional[dict] = None, inputs=None, record=None, order=None,
+             observers=(), out_dir=None, output_interval: Optional[float] = None,
+             algorithm: str = "gauss-seidel", extrapolation: Optional[str] = None,
+             progress: Optional[bool] = None, t0: float = 0.0,
+             replace: Optional[dict] = None, timed: bool = False,
+             core: str = "auto") -> RunResult:
+    """Run any FMI 2.0 co-simulation system and return its recorded result.
 
-    with open_system(system, check=False) as sysd:
-        if replace:
-            sysd = replace_components(sysd, replace)
-        read = {}  # FMU path -> model description, read once
-        problems = check_system(sysd, model_descriptions=read)
-        if problems:
-            raise SystemDescriptionError(str(system), problems)
+    ``system``: an ``.ssp``, a folder with ``SystemStructure.ssd`` or an ``.ssd``;
+    ``scenario``: a parameter set of the SSP (None: the SSD's default binding, if any, is
+    not applied either: the FMUs' own start values); ``parameters``: overrides
+    ``{"component.variable": value}``; ``inputs``: the source of the system's own input
+    connectors (:class:`TableInputs`); ``record``: names to record (default: the system
+    inputs and every output of every component); ``order``: the Gauss-Seidel order
+    (default: the SSD's). The rest as :meth:`Execution.run` and :class:`Execution`.
+    """
+    def work():
+        with Execution(system, duration=duration, step=step, t0=t0, algorithm=algorithm,
+                       extrapolation=extrapolation, output_interval=output_interval,
+                       core=core, replace=replace) as ex:
+            return ex.run(scenario=scenario, parameters=parameters, inputs=inputs,
+                          record=record, order=order, observers=observers, out_dir=out_dir,
+                          progress=progress, timed=timed)
+    return run_guarded(out_dir, work)
+
+
+class Execution:
+    """One run of a system, in the phases of a co-simulation: read and check (here, no FMU
+    loaded), then :meth:`run`: load and bind the FMUs, set the parameters, initialise,
+    step, free. A context manager: leaving it removes the system's temporary folder.
+
+    Parameters
+    ----------
+    system : path
+        SSP file, folder with ``SystemStructure.ssd``, or ``.ssd``.
+    duration, step : float
+        Simulated time and communication step [s]; duration a whole number of steps.
+    t0 : float
+        Start time [s].
+    algorithm : "gauss-seidel" or "jacobi"
+    extrapolation : "midpoint" or "none"
+        Gauss-Seidel only (default "midpoint"): inputs whose source steps later in the sweep
+        are extrapolated linearly to the middle of the step; Jacobi always holds the values
+        of t_k, as libcosim does.
+    output_interval : float, default ``step``
+        Recording interval [s], a whole number of steps.
+    core : "auto", "c" or "python"
+        The stepping loop: in C (``_mrsc_stepcore``), in Python, or in C where it is
+        installed. Both give the same numbers bit for bit.
+    replace : dict, optional
+        ``{"component": "Other.fmu"}``: another FMU in place of a component. Its interface
+        must fit every connection of that component (each missing or mismatched variable
+        is named); the parameter sets' values for that component are kept where the new
+        FMU has a parameter of that name and dropped (logged) where it has not.
+
+    Every bad value raises ``ValueError`` naming it, before the system is read; a system
+    that cannot run raises :class:`cosim.system.SystemDescriptionError` listing every
+    problem, before any FMU loads.
+    """
+
+    def __init__(self, system, *, duration: float, step: float, t0: float = 0.0,
+                 algorithm: str = "gauss-seidel", extrapolation: Optional[str] = None,
+                 output_interval: Optional[float] = None, core: str = "auto",
+                 replace: Optional[dict] = None):
+        self._called = _time.perf_counter()
+        self.step = _positive("step", step, "s")
+        self.duration = _positive("duration", duration, "s")
+        if algorithm not in ALGORITHMS:
+            raise ValueError(f"algorithm must be one of {', '.join(ALGORITHMS)} but was "
+                             f"{algorithm!r}")
+        if extrapolation is None:
+            extrapolation = "midpoint" if algorithm == "gauss-seidel" else "none"
+        if extrapolation not in EXTRAPOLATIONS:
+            raise ValueError(f"extrapolation must be one of {', '.join(EXTRAPOLATIONS)} but "
+                             f"was {extrapolation!r}")
+        if algorithm == "jacobi" and extrapolation != "none":
+            raise ValueError("extrapolation 'midpoint' is for gauss-seidel; jacobi holds the "
+                             "values of t_k (libcosim's algorithm)")
+        check_core(core)
+        self.algorithm, self.extrapolation, self.core, self.t0 = algorithm, extrapolation, \
+            core, t0
+        self.n_steps = _steps(self.duration, self.step)
+        self.every = 1 if output_interval is None else _steps(
+            _positive("output_interval", output_interval, "s"), self.step, "output_interval")
+        self.source = system
+        self.replace = dict(replace or {})
+        self._stack = contextlib.ExitStack()
+        try:
+            sysd = self._stack.enter_context(open_system(system, check=False))
+            if self.replace:
+                sysd = replace_components(sysd, self.replace)
+            read = {}  # FMU path -> model description, read once
+            problems = check_system(sysd, model_descriptions=read)
+            if problems:
+                raise SystemDescriptionError(str(system), problems)
+        except BaseException:
+            self._stack.close()
+            raise
+        self.system = sysd
+        self.components = {c.name: c for c in sysd.components}
+        self.model_descriptions = {name: read[Path(c.fmu)] for name, c in self.components.items()}
+        self.variables = {name: {v.name: v for v in md.modelVariables}
+                          for name, md in self.model_descriptions.items()}
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    def close(self) -> None:
+        self._stack.close()
+
+    # ----------------------------------------------------------------- what the system has
+
+    def has(self, name: str) -> bool:
+        """Whether ``name`` (``"component.variable"``, or a system input) can be recorded."""
+        element, connector = _split(name)
+        if element is None:
+            return connector in self.system.inputs
+        var = self.variables.get(element, {}).get(connector)
+        return var is not None and var.causality in ("output", "input")
+
+    def present(self, names) -> tuple:
+        """The names among ``names`` that this system has (:meth:`has`)."""
+        return tuple(n for n in names if self.has(n))
+
+    def all_signals(self) -> tuple:
+        """The system inputs, then every output of every component, in the SSD's order."""
+        return tuple(self.system.inputs) + tuple(
+            f"{c.name}.{v.name}" for c in self.system.components
+            for v in self.model_descriptions[c.name].modelVariables if v.causality == "output")
+
+    # ----------------------------------------------------------------------------- the run
+
+    def run(self, *, scenario: Optional[str] = None, parameters: Optional[dict] = None,
+            inputs=None, record=None, order=None, observers=(), out_dir=None,
+            progress: Optional[bool] = None, timed: bool = False) -> RunResult:
+        """Load, bind, set, initialise, step and free; returns the :class:`RunResult`.
+
+        ``observers``: objects that watch the run besides the recorders, each with
+        ``signals`` (the names it reads, resolved like ``record``), ``bind(columns)`` (their
+        indices into the value vector, called once before the run), ``observe(k, times,
+        rows)`` and ``close()`` (:mod:`cosim.observers`), and optionally ``metrics()`` and
+        ``units()`` (dicts merged into the result's ``metrics`` and ``units``).
+        ``timed``: also measure the time spent inside the per-step FMI calls
+        (``timing["fmi_s"]``).
+
+        Faults: an FMU that fails raises :class:`cosim.algorithm.CosimError`; an
+        operating-system error while the results are written (a full disk) raises that
+        ``OSError``; SIGINT or SIGTERM during the run stops it after the current block of
+        steps and raises :class:`cosim.lifecycle.Interrupted`. In these three cases the
+        exception's ``result`` is the :class:`RunResult` up to there (``status`` "failed"
+        or "interrupted"), the CSV ends at a whole row, every FMU is freed and every
+        temporary folder removed. Everything else is refused before any FMU loads.
+        """
+        sysd, components = self.system, self.components
         values_set = dict(parameter_set(sysd, scenario)) if scenario is not None else {}
+        overrides = dict(parameters or {})
         for key, value in overrides.items():
-            element, variable = _split(key) if isinstance(key, str) else key
-            values_set[(element, variable)] = value
-        components = {c.name: c for c in sysd.components}
-        names_order = [n for n in (order or DEFAULT_ORDER) if n in components]
+            values_set[_key(key)] = value
         unknown = [n for n in (order or ()) if n not in components]
         if unknown:
             raise ValueError(f"order names unknown component(s) {unknown}; the system has "
                              f"{sorted(components)}")
+        names_order = list(order or ())
         names_order += [c.name for c in sysd.components if c.name not in names_order]
+        out_dir = None if out_dir is None else Path(out_dir)
         settings = RunSettings(
-            system=str(system), scenario=scenario, duration=duration, step=step,
-            algorithm=algorithm, extrapolation=extrapolation, output_interval=every * step,
-            order=tuple(names_order),
-            replaced={k: str(v) for k, v in (replace or {}).items()},
-            parameters={f"{e}.{v}": val for (e, v), val in
-                        ((_split(k) if isinstance(k, str) else k, val)
-                         for k, val in overrides.items())},
-            road=_road_info(road))
-        mds = {name: read[Path(c.fmu)] for name, c in components.items()}
-        if default_record:  # the default names what this system has (a road FMU, say)
-            record = _present(sysd, components, record, mds)
-        return _run_loaded(sysd, components, names_order, values_set, road, n_steps, step,
-                           algorithm, out_dir, record, every, settings, progress, t0,
-                           extrapolation, timed, mds, core, called)
+            system=str(self.source), scenario=scenario, duration=self.duration, step=self.step,
+            algorithm=self.algorithm, extrapolation=self.extrapolation,
+            output_interval=self.every * self.step, order=tuple(names_order),
+            replaced={k: str(v) for k, v in self.replace.items()},
+            parameters={"{}.{}".format(*_key(k)): v for k, v in overrides.items()},
+            inputs=inputs.describe() if inputs is not None else {})
+        record = self.all_signals() if record is None else tuple(record)
+        start_values = check_parameters(sysd, self.variables, values_set)
+        return self._run(names_order, start_values, inputs, record, list(observers), out_dir,
+                         settings, progress, timed)
 
-
-def _present(sysd, components, names, mds) -> tuple:
-    """The names among ``names`` that this system has (system inputs, component variables)."""
-    variables = {name: {v.name for v in md.modelVariables} for name, md in mds.items()}
-    out = []
-    for name in names:
+    def _resolve(self, name: str, what: str, index: dict, sources: dict, slot) -> int:
+        """The value-vector slot of a recorded signal (an input: the value that drives it)."""
         element, connector = _split(name)
-        if element is None:
-            if connector in sysd.inputs:
-                out.append(name)
-        elif element in components and connector in variables[element]:
-            out.append(name)
-    return tuple(out)
+        key = (element, connector)
+        if element is not None and element not in self.components:
+            raise ValueError(f"{what} {name}: unknown component {element!r}; the system has "
+                             f"{sorted(self.components)}")
+        if element is None and connector not in self.system.inputs:
+            raise ValueError(f"{what} {name}: the system has no input {connector!r}")
+        if element is not None:
+            var = self.variables[element].get(connector)
+            if var is None:
+                raise ValueError(f"{what} {name}: {element} has no variable {connector!r}"
+                                 + _did_you_mean(name, [f"{element}.{v}" for v in
+                                                        self.variables[element]]))
+            if var.causality == "input":
+                key = sources[key]  # an input is recorded as the value that drives it
+            elif var.causality != "output":
+                raise ValueError(f"{what} {name}: only outputs and inputs can be recorded, "
+                                 f"not a {var.causality}")
+        return slot(key)
+
+    def _feed(self, inputs, index: dict):
+        """The system inputs as the loop needs them (`SystemInputs`), or None."""
+        fed = set(inputs.names) if inputs is not None else set()
+        missing = [n for n in self.system.inputs if n not in fed]
+        if missing:
+            given = f"the inputs give {', '.join(inputs.names)}" if inputs is not None else \
+                "no inputs were given"
+            raise ValueError(f"the system has inputs {missing} and nothing feeds them ({given}); "
+                             "give inputs=, such as cosim.master.TableInputs")
+        if inputs is None:
+            return None
+        slots, cols = [], []
+        for j, name in enumerate(inputs.names):
+            if (None, name) in index:
+                slots.append(index[(None, name)])
+                cols.append(j)
+        t0, t_end = self.t0, self.t0 + self.n_steps * self.step
+        first, last = inputs.span
+        if first > t0 + 1e-12 or last < t_end - 1e-9:
+            what = getattr(inputs, "label", "input table")
+            raise ValueError(f"the {what} covers [{first}, {last}] s but the run needs "
+                             f"[{t0}, {t_end}] s")
+        cols = np.array(cols, dtype=int)
+        step = self.step
+
+        def rows(start, stop):
+            """The system inputs at communication points start .. stop - 1."""
+            times = np.minimum(t0 + np.arange(start, stop) * step, last)
+            return inputs.sample(times)[:, cols]
+        return SystemInputs(slots, rows)
+
+    def _units(self, record_cols, observers) -> dict:
+        """The unit of each recorded signal (its FMU variable's, or that of the input a
+        system connector drives), and those the observers give."""
+        units = {"time": "s"}
+        for name, _ in record_cols:
+            element, connector = _split(name)
+            var = self.variables.get(element, {}).get(connector) if element is not None \
+                else None
+            if var is None and element is None:  # a system input: the unit of what it drives
+                for con in self.system.connections:
+                    if con.start_element is None and con.start_connector == connector:
+                        var = self.variables.get(con.end_element, {}).get(con.end_connector)
+                        break
+            units[name] = (getattr(var, "unit", None) or "") if var is not None else ""
+        for obs in observers:
+            if hasattr(obs, "units"):
+                units.update(obs.units())
+        return units
+
+    def _run(self, names_order, start_values, inputs, record, observers, out_dir, settings,
+             progress, timed) -> RunResult:
+        sysd, components, mds = self.system, self.components, self.model_descriptions
+        n_steps, step, t0, every = self.n_steps, self.step, self.t0, self.every
+
+        # the value vector: system inputs first, then the outputs that are read
+        index = {}
+
+        def slot(key):
+            if key not in index:
+                index[key] = len(index)
+            return index[key]
+
+        for name in sysd.inputs:
+            slot((None, name))
+        sources = {}  # (element, connector) of an input -> (element, connector) of its source
+        for con in sysd.connections:
+            if con.end_element is None:
+                continue  # a system output: nothing to drive
+            sources[(con.end_element, con.end_connector)] = (con.start_element,
+                                                             con.start_connector)
+            slot((con.start_element, con.start_connector))
+        record_cols = [(n, self._resolve(n, "record", index, sources, slot)) for n in record]
+        for obs in observers:
+            obs.bind([self._resolve(n, "signal", index, sources, slot) for n in obs.signals])
+        check_room(n_steps // every + 1, len(record_cols) + 1, out_dir, step * every)
+        values = np.zeros(len(index))
+        external = self._feed(inputs, index)
+
+        names, columns = [n for n, _ in record_cols], [i for _, i in record_cols]
+        csv_path = None
+        if out_dir is not None:
+            out_dir.mkdir(parents=True, exist_ok=True)
+            csv_path = out_dir / "timeseries.csv"
+            recorder = CsvRecorder(csv_path, names, columns, every)
+        else:
+            recorder = MemoryRecorder(names, columns, every, n_steps // every + 1)
+        progress_obs = ProgressObserver(n_steps, settings.scenario or "run", enabled=progress)
+        display_obs = EnvelopeObserver(names, columns, n_steps + 1)
+        observers = [recorder] + observers + [progress_obs, display_obs]
+
+        started = _time.perf_counter()
+        marks = {}
+        loop = None
+        fmi_time = 0.0
+        status, error = "ok", None
+        with contextlib.ExitStack() as stack:
+            work = stack.enter_context(temporary_directory("run"))
+            slaves, unzipped = {}, {}
+            for name in names_order:
+                fmu = Path(components[name].fmu)
+                if fmu not in unzipped:  # once per FMU file: its instances share it
+                    from cosim.archive import extract  # limits, refused entries
+                    try:
+                        inside = fmu.relative_to(Path(sysd.root)).as_posix()
+                        label = f"{inside} in {sysd.source}" if sysd.source else str(fmu)
+                    except ValueError:
+                        label = str(fmu)
+                    unzipped[fmu] = extract(fmu, work / f"fmu{len(unzipped)}", label,
+                                            kind="FMU")
+                slave = FmuSlave(name, fmu, work, mds[name], timed=timed,
+                                 unzip_dir=unzipped[fmu])
+                stack.callback(slave.close)
+                slaves[name] = slave
+            inputs_of = {name: [(e, c) for (e, c) in sources if e == name]
+                         for name in names_order}
+            lagging = lagging_inputs(names_order, [[sources[key][0] for key in inputs_of[name]]
+                                                   for name in names_order])
+            routes = []
+            for name, lag in zip(names_order, lagging):
+                ins = inputs_of[name]
+                outs = [key for key in index if key[0] == name]
+                slaves[name].connect([c for _, c in ins], [c for _, c in outs])
+                routes.append(Route(slaves[name], [index[sources[key]] for key in ins],
+                                    [index[key] for key in outs],
+                                    extrapolate=lag if self.extrapolation == "midpoint"
+                                    else None))
+            marks["loaded"] = _time.perf_counter()
+            try:
+                check_signals("while the FMUs were loaded")
+                for name in names_order:
+                    slaves[name].setup(t0)
+                    slaves[name].set_start_values(start_values[name])
+                for name in names_order:
+                    slaves[name].enter_initialization_mode()
+                if external is not None:
+                    values[external.slots] = external.rows(0, 1)[0]
+                initialise(routes, values)
+                for name in names_order:
+                    slaves[name].exit_initialization_mode()
+                for r in routes:
+                    if len(r.outputs):
+                        values[r.outputs] = r.slave.get_outputs()
+                for obs in observers:
+                    obs.observe(0, np.array([t0]), values[np.newaxis, :])
+                marks["initialised"] = _time.perf_counter()
+                check_signals("at initialisation", t0)
+                fmi_before = sum(sl.fmi_time for sl in slaves.values())
+                loop = run_steps(routes, values, n_steps, step, self.algorithm, t0, external,
+                                 observers, core=self.core)
+                marks["stepped"] = _time.perf_counter()
+                fmi_time = sum(sl.fmi_time for sl in slaves.values()) - fmi_before
+            except CosimError as exc:
+                status, error = "failed", str(exc)
+                failure = exc
+            except Interrupted as exc:
+                status, error = "interrupted", str(exc)
+                failure = exc
+            except OSError as exc:  # writing the results: a full disk, a file-size limit
+                status, error = "failed", os_error_message(exc, "writing the results")
+                failure = exc
+            else:
+                failure = None
+            finally:
+                for obs in observers:
+                    obs.close()
+        ended = _time.perf_counter()
+        called = self._called
+        timing = {"read_s": started - called, "load_s": marks.get("loaded", ended) - started}
+        if "initialised" in marks:
+            timing["init_s"] = marks["initialised"] - marks["loaded"]
+        if "stepped" in marks:
+            timing["step_s"] = marks["stepped"] - marks["initialised"]
+            timing["close_s"] = ended - marks["stepped"]
+        if timed:
+            timing["fmi_s"] = fmi_time
+        if failure is None:
+            reached = t0 + n_steps * step
+        else:
+            reached = getattr(failure, "time", None)
+            if reached is None or isinstance(failure, OSError):
+                reached = recorder.last_time
+        metrics = {}
+        for obs in observers:
+            if hasattr(obs, "metrics"):
+                metrics.update(obs.metrics())
+        result = RunResult(settings=settings, metrics=metrics, n_steps=n_steps,
+                           wall_time_s=ended - called, timing=timing, status=status,
+                           error=error, time_reached=reached, csv_path=csv_path,
+                           loop=loop or getattr(failure, "loop", None),
+                           display=display_obs.data(),
+                           units=self._units(record_cols, observers),
+                           _data=recorder.data() if isinstance(recorder, MemoryRecorder)
+                           else None)
+        if out_dir is not None:
+            (out_dir / "summary.json").write_text(json.dumps(result.summary(), indent=2,
+                                                             allow_nan=False) + "\n")
+        if failure is not None:
+            failure.result = result
+            raise failure
+        return result
 
 
 def replace_components(sysd, replace: dict):
-    """The system with other FMUs in place of some components (see :func:`run`)."""
+    """The system with other FMUs in place of some components (see :class:`Execution`)."""
     import dataclasses
     import logging
 
@@ -457,243 +847,3 @@ def replace_components(sysd, replace: dict):
                 if k not in parameters_of}
     return dataclasses.replace(sysd, components=tuple(components),
                                parameter_sets=parameter_sets, ssd_connectors=declared)
-
-
-def _units(record_cols, mds, sysd, metrics_obs) -> dict:
-    """The unit of each recorded signal (its FMU variable's, or that of the input a system
-    connector drives) and of each metric."""
-    from cosim.metrics import METRICS
-    by_name = {name: {v.name: v for v in md.modelVariables} for name, md in mds.items()}
-    units = {"time": "s"}
-    for name, _ in record_cols:
-        element, connector = _split(name)
-        var = by_name.get(element, {}).get(connector) if element is not None else None
-        if var is None and element is None:  # a system input: the unit of what it drives
-            for con in sysd.connections:
-                if con.start_element is None and con.start_connector == connector:
-                    var = by_name.get(con.end_element, {}).get(con.end_connector)
-                    break
-        units[name] = (getattr(var, "unit", None) or "") if var is not None else ""
-    computed = set(metrics_obs.result())
-    units.update({m.name: m.unit for m in METRICS if m.name in computed})
-    return units
-
-
-def _road_info(road) -> dict:
-    if road is None:
-        return {"source": "flat"}
-    info = {"source": getattr(road, "source", "") or "profile"}
-    for key in ("road_class", "speed", "seed", "mode"):
-        value = getattr(road, key, None)
-        if value is not None:
-            info[key] = value
-    return info
-
-
-def _run_loaded(sysd, components, names_order, values_set, road, n_steps, step, algorithm,
-                out_dir, record, every, settings, progress, t0, extrapolation, timed, mds, core,
-                called):
-    variables = {name: {v.name: v for v in md.modelVariables} for name, md in mds.items()}
-
-    # every parameter of the set must be a parameter of its component (checked before load)
-    start_values = {name: {} for name in components}
-    for (element, variable), value in values_set.items():
-        if element not in components:
-            raise ValueError(f"parameter {element}.{variable}: unknown component {element!r}; "
-                             f"the system has {sorted(components)}")
-        var = variables[element].get(variable)
-        if var is None or var.causality not in ("parameter", "input"):
-            import difflib
-            settable = [v for v, d in variables[element].items()
-                        if d.causality in ("parameter", "input")]
-            close = difflib.get_close_matches(variable, settable, 1)
-            hint = f"; did you mean {element}.{close[0]}?" if close else ""
-            raise ValueError(f"parameter {element}.{variable}: {element} has no parameter "
-                             f"{variable!r}{hint}")
-        start_values[element][variable] = check_value(var, value, f"{element}.{variable}")
-
-    # the value vector: system inputs first, then the outputs that are read
-    index = {}
-
-    def slot(key):
-        if key not in index:
-            index[key] = len(index)
-        return index[key]
-
-    for name in sysd.inputs:
-        slot((None, name))
-    sources = {}  # (element, connector) of an input -> (element, connector) of its source
-    for con in sysd.connections:
-        if con.end_element is None:
-            continue  # a system output: nothing to drive
-        sources[(con.end_element, con.end_connector)] = (con.start_element, con.start_connector)
-        slot((con.start_element, con.start_connector))
-    wanted = []
-    for name in list(record) + [m.signal for m in METRICS]:
-        element, connector = _split(name)
-        key = (element, connector)
-        if element is not None and element not in components:
-            raise ValueError(f"record {name}: unknown component {element!r}; the system has "
-                             f"{sorted(components)}")
-        if element is None and connector not in sysd.inputs:
-            raise ValueError(f"record {name}: the system has no input {connector!r}")
-        if element is not None:
-            var = variables[element].get(connector)
-            if var is None:
-                import difflib
-                close = difflib.get_close_matches(connector, list(variables[element]), 1)
-                hint = f"; did you mean {element}.{close[0]}?" if close else ""
-                raise ValueError(f"record {name}: {element} has no variable {connector!r}{hint}")
-            if var.causality == "input":
-                key = sources[key]  # an input is recorded as the value that drives it
-            elif var.causality != "output":
-                raise ValueError(f"record {name}: only outputs and inputs can be recorded, "
-                                 f"not a {var.causality}")
-        wanted.append((name, slot(key)))
-    record_cols = [(n, i) for n, i in wanted[:len(record)]]
-    metric_cols = {name: i for name, i in wanted[len(record):]}
-    metrics = [m for m in METRICS if m.signal in metric_cols]
-    check_room(n_steps // every + 1, len(record_cols) + 1, out_dir, step * every)
-    values = np.zeros(len(index))
-
-    # the road feeds the system inputs of the same names
-    road_slots, road_cols = [], []
-    if road is not None:
-        from cosim.road import TRACK_COLUMNS
-        for j, name in enumerate(TRACK_COLUMNS):
-            if (None, name) in index:
-                road_slots.append(index[(None, name)])
-                road_cols.append(j)
-        missing = [n for n in sysd.inputs if n not in TRACK_COLUMNS]
-        if missing:
-            raise ValueError(f"the road gives {', '.join(TRACK_COLUMNS)} but the system also "
-                             f"has inputs {missing}")
-        t_end = t0 + n_steps * step
-        if road.time[0] > t0 + 1e-12 or road.time[-1] < t_end - 1e-9:
-            raise ValueError(f"the road covers [{road.time[0]}, {road.time[-1]}] s but the run "
-                             f"needs [{t0}, {t_end}] s")
-    road_cols = np.array(road_cols, dtype=int)
-
-    def road_rows(start, stop):
-        """The road under the four tyres at communication points start .. stop - 1."""
-        times = np.minimum(t0 + np.arange(start, stop) * step, road.time[-1])
-        return road.sample(times)[:, road_cols]
-    external = SystemInputs(road_slots, road_rows) if road is not None else None
-
-    csv_path = None
-    if out_dir is not None:
-        out_dir.mkdir(parents=True, exist_ok=True)
-        csv_path = out_dir / "timeseries.csv"
-        recorder = CsvRecorder(csv_path, [n for n, _ in record_cols], [i for _, i in record_cols],
-                               every)
-    else:
-        recorder = MemoryRecorder([n for n, _ in record_cols], [i for _, i in record_cols],
-                                  every, n_steps // every + 1)
-    signals = list(dict.fromkeys(m.signal for m in metrics))
-    metrics_obs = MetricsObserver(signals, [metric_cols[s] for s in signals], metrics)
-    progress_obs = ProgressObserver(n_steps, settings.scenario or "run", enabled=progress)
-    display_obs = EnvelopeObserver([n for n, _ in record_cols], [i for _, i in record_cols],
-                                   n_steps + 1)
-    observers = [recorder, metrics_obs, progress_obs, display_obs]
-
-    started = _time.perf_counter()
-    marks = {}
-    loop = None
-    fmi_time = 0.0
-    status, error = "ok", None
-    with contextlib.ExitStack() as stack:
-        work = stack.enter_context(temporary_directory("run"))
-        slaves, unzipped = {}, {}
-        for name in names_order:
-            fmu = Path(components[name].fmu)
-            if fmu not in unzipped:  # once per FMU file: its instances share it
-                from cosim.archive import extract  # limits, refused entries (cosim.archive)
-                try:
-                    inside = fmu.relative_to(Path(sysd.root)).as_posix()
-                    label = f"{inside} in {sysd.source}" if sysd.source else str(fmu)
-                except ValueError:
-                    label = str(fmu)
-                unzipped[fmu] = extract(fmu, work / f"fmu{len(unzipped)}", label, kind="FMU")
-            slave = FmuSlave(name, fmu, work, mds[name], timed=timed, unzip_dir=unzipped[fmu])
-            stack.callback(slave.close)
-            slaves[name] = slave
-        inputs_of = {name: [(e, c) for (e, c) in sources if e == name] for name in names_order}
-        lagging = lagging_inputs(names_order, [[sources[key][0] for key in inputs_of[name]]
-                                               for name in names_order])
-        routes = []
-        for name, lag in zip(names_order, lagging):
-            inputs = inputs_of[name]
-            outputs = [key for key in index if key[0] == name]
-            slaves[name].connect([c for _, c in inputs], [c for _, c in outputs])
-            routes.append(Route(slaves[name], [index[sources[key]] for key in inputs],
-                                [index[key] for key in outputs],
-                                extrapolate=lag if extrapolation == "midpoint" else None))
-        marks["loaded"] = _time.perf_counter()
-        try:
-            check_signals("while the FMUs were loaded")
-            for name in names_order:
-                slaves[name].setup(t0)
-                slaves[name].set_start_values(start_values[name])
-            for name in names_order:
-                slaves[name].enter_initialization_mode()
-            if external is not None:
-                values[external.slots] = external.rows(0, 1)[0]
-            initialise(routes, values)
-            for name in names_order:
-                slaves[name].exit_initialization_mode()
-            for r in routes:
-                if len(r.outputs):
-                    values[r.outputs] = r.slave.get_outputs()
-            for obs in observers:
-                obs.observe(0, np.array([t0]), values[np.newaxis, :])
-            marks["initialised"] = _time.perf_counter()
-            check_signals("at initialisation", t0)
-            fmi_before = sum(sl.fmi_time for sl in slaves.values())
-            loop = run_steps(routes, values, n_steps, step, algorithm, t0, external, observers,
-                             core=core)
-            marks["stepped"] = _time.perf_counter()
-            fmi_time = sum(sl.fmi_time for sl in slaves.values()) - fmi_before
-        except CosimError as exc:
-            status, error = "failed", str(exc)
-            failure = exc
-        except Interrupted as exc:
-            status, error = "interrupted", str(exc)
-            failure = exc
-        except OSError as exc:  # writing the results: a full disk, a file-size limit
-            status, error = "failed", os_error_message(exc, "writing the results")
-            failure = exc
-        else:
-            failure = None
-        finally:
-            for obs in observers:
-                obs.close()
-    ended = _time.perf_counter()
-    wall = ended - called
-    timing = {"read_s": started - called, "load_s": marks.get("loaded", ended) - started}
-    if "initialised" in marks:
-        timing["init_s"] = marks["initialised"] - marks["loaded"]
-    if "stepped" in marks:
-        timing["step_s"] = marks["stepped"] - marks["initialised"]
-        timing["close_s"] = ended - marks["stepped"]
-    if timed:
-        timing["fmi_s"] = fmi_time
-    if failure is None:
-        reached = t0 + n_steps * step
-    else:
-        reached = getattr(failure, "time", None)
-        if reached is None or isinstance(failure, OSError):
-            reached = recorder.last_time
-    result = RunResult(settings=settings, metrics=metrics_obs.result(), n_steps=n_steps,
-                       wall_time_s=wall, timing=timing, status=status, error=error,
-                       time_reached=reached,
-                       csv_path=csv_path, loop=loop or getattr(failure, "loop", None),
-                       display=display_obs.data(),
-                       units=_units(record_cols, mds, sysd, metrics_obs),
-                       _data=recorder.data() if isinstance(recorder, MemoryRecorder) else None)
-    if out_dir is not None:
-        (out_dir / "summary.json").write_text(json.dumps(result.summary(), indent=2,
-                                                         allow_nan=False) + "\n")
-    if failure is not None:
-        failure.result = result
-        raise failure
-    return result

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-CORNERS = ("FL", "FR", "RL", "RR")
+from cosim.car import CORNERS
 
 
 @dataclass(frozen=True)
@@ -96,6 +96,33 @@ class MetricsAccumulator:
             else:
                 out[m.name] = float(self._peak[i]) if self.count else math.nan
         return out
+
+
+class MetricsObserver:
+    """The metrics while a run goes, in constant memory: an observer for
+    :meth:`cosim.master.Execution.run` (it reads ``signals``, is told their columns by
+    ``bind``, and gives ``metrics()`` and their ``units()``)."""
+
+    def __init__(self, metrics=METRICS):
+        self._metrics = tuple(metrics)
+        self.signals = tuple(signals_needed(self._metrics))
+        self.accumulator = MetricsAccumulator(self.signals, self._metrics)
+        self.columns = None
+
+    def bind(self, columns) -> None:
+        self.columns = np.asarray(columns, dtype=int)
+
+    def observe(self, k: int, times: np.ndarray, rows: np.ndarray) -> None:
+        self.accumulator.add_rows(rows[:, self.columns])
+
+    def metrics(self) -> dict:
+        return self.accumulator.result()
+
+    def units(self) -> dict:
+        return {m.name: m.unit for m in self._metrics}
+
+    def close(self) -> None:
+        pass
 
 
 def metrics_from_series(series: dict, metrics=METRICS) -> dict:

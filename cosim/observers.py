@@ -8,8 +8,10 @@ vector at each (one row per point; the loop hands over a block of steps at a tim
   line ``"time","vehicle.a_g",...``), readable by ``fmpy.util.read_csv`` and by pandas.
 - :class:`MemoryRecorder` keeps the same rows in a preallocated array (Python API runs
   without an output folder).
-- :class:`MetricsObserver` feeds :class:`cosim.metrics.MetricsAccumulator` with every
-  communication point.
+- :class:`EnvelopeObserver` keeps each recorded signal's min/max over bins, for a figure.
+
+A layer on the master adds its own observers (the car's metrics:
+:class:`cosim.metrics.MetricsObserver`).
 - :class:`ProgressObserver` drives a tqdm progress bar on an interactive terminal.
 """
 from __future__ import annotations
@@ -20,7 +22,6 @@ from pathlib import Path
 
 import numpy as np
 
-from cosim.metrics import MetricsAccumulator
 
 
 class CsvRecorder:
@@ -119,23 +120,6 @@ class MemoryRecorder:
         for j, name in enumerate(self.names):
             out[name] = rows[:, j + 1].copy()
         return out
-
-    def close(self) -> None:
-        pass
-
-
-class MetricsObserver:
-    """``metrics`` over ``signals``, read from the value vector at ``columns``."""
-
-    def __init__(self, signals, columns, metrics):
-        self.columns = np.asarray(columns, dtype=int)
-        self.accumulator = MetricsAccumulator(signals, metrics)
-
-    def observe(self, k: int, times: np.ndarray, rows: np.ndarray) -> None:
-        self.accumulator.add_rows(rows[:, self.columns])
-
-    def result(self) -> dict:
-        return self.accumulator.result()
 
     def close(self) -> None:
         pass

@@ -1,6 +1,6 @@
 """Monolithic reference: the coupled vehicle, dampers and controller in one process.
 
-A second code path to the co-simulation (issue 5): the same system as the three FMUs, but
+A second code path to the co-simulation: the same system as the three FMUs, but
 without FMI and without the plant's zero-order-hold stepping. The continuous part is
 integrated with ``scipy.integrate.solve_ivp``; only the controller is discrete, as in its
 FMU. Entry point: :func:`simulate_reference`.
@@ -75,8 +75,7 @@ are those of the co-simulation master (``vehicle.a_g``, ``damper_FL.F``,
 Accuracy and speed
 ------------------
 On 20 s of class D road the metrics move by less than 0.05 % between rtol 1e-7 (default),
-rtol 1e-9 and DOP853. A 20 s run at 1 ms takes 3.4 to 6.4 s on the project's 2-core machine
-(:data:`MEASURED_SPEED`, with the command that measures it).
+rtol 1e-9 and DOP853. ``mr-cosim bench`` measures the time of a 20 s run at 1 ms.
 """
 from __future__ import annotations
 
@@ -92,6 +91,7 @@ from scipy.optimize import brentq
 
 from controller_fmu import control_laws as laws
 from controller_fmu import observer as obs
+from cosim.car import COMPONENTS, CORNERS, DAMPERS, DEFAULT_RECORD
 from cosim.metrics import METRICS, metrics_from_series
 from cosim.road import RoadProfile
 from damper_fmu import physics as damper
@@ -101,7 +101,6 @@ __all__ = [
     "CORNERS",
     "DEFAULT_RECORD",
     "KNOWN_VARIABLES",
-    "MEASURED_SPEED",
     "RECORDABLE",
     "STICK_SPEED",
     "ReferenceSetup",
@@ -111,34 +110,12 @@ __all__ = [
     "simulate_reference",
 ]
 
-CORNERS = ("FL", "FR", "RL", "RR")
-DAMPERS = tuple(f"damper_{c}" for c in CORNERS)
-COMPONENTS = ("vehicle",) + DAMPERS + ("controller",)
+#: The wall time of a 20 s run at the 1 ms sample period (RK45, rtol 1e-7) is what
+#: ``mr-cosim bench`` reports as ``reference_s``; 140 000 right-hand-side calls (passive)
+#: and 152 000 calls plus ~600 crossing/stick events (skyhook, combined): about 0.2 ms of
+#: Python per 1 ms sample interval, most of it solve_ivp's own per-call overhead and the 7
+#: calls of one RK45 step.
 
-#: What the co-simulation master records by default (``cosim.master.DEFAULT_RECORD``).
-DEFAULT_RECORD = (
-    tuple(f"road_{c}" for c in CORNERS)
-    + tuple(f"vehicle.{n}" for n in ("z_g", "theta", "phi", "a_g", "alpha_theta", "alpha_phi"))
-    + tuple(f"vehicle.{k}_{c}" for k in ("defl", "defl_rate", "tyre_load_dyn") for c in CORNERS)
-    + tuple(f"damper_{c}.{k}" for k in ("F", "I_eff") for c in CORNERS)
-    + tuple(f"controller.I_cmd_{c}" for c in CORNERS)
-)
-
-#: Run time of a 20 s run at the 1 ms sample period, RK45, rtol 1e-7, on ISO 8608 class D
-#: at 40 km/h (seed 1, delayed rear tracks), on the project's 2-core machine (Python 3.11,
-#: numpy 2.4, scipy 1.17), wall time as the command below prints it, over several runs
-#: while other jobs shared the machine (its CPU time is the same when nothing else runs):
-#:
-#:     cd /work/main && PYTHONPATH=src:. /tmp/venv/bin/python -c \
-#:     "from cosim.road import generate_road; \
-#:     from cosim.reference import simulate_reference as s; r = generate_road(); \
-#:     [print(n, s(n, r, 20.0).wall_time_s) for n in ('passive', 'skyhook', 'combined')]"
-#:
-#: 140 000 right-hand-side calls (passive) and 152 000 calls plus ~600 crossing/stick events
-#: (skyhook, combined); about 0.2 ms of Python per 1 ms sample interval, most of it
-#: solve_ivp's own per-call overhead and the 7 calls of one RK45 step.
-MEASURED_SPEED = {"passive": "3.4 to 4.8 s", "skyhook": "5.0 to 5.8 s",
-                  "combined": "5.3 to 6.4 s"}
 
 # ------------------------------------------------------------------------- the damper force
 
@@ -256,19 +233,26 @@ def _real(name: str, value) -> float:
 
 
 def resolve_parameters(scenario, parameters: Optional[Mapping] = None,
-                       sample_period: Optional[float] = None) -> ReferenceSetup:
+                       sample_period: Optional[float] = None,
+                       system=None) -> ReferenceSetup:
     """The dataclasses of a run from a scenario and overrides.
 
     Parameters
     ----------
     scenario : str, mapping or None
-        A name of ``cosim.ssp.SCENARIOS`` or ``{(component, variable): value}`` (keys also
-        as ``"component.variable"``); None: no scenario (the FMUs' defaults).
+        The name of a parameter set of ``system``: its values are those the master sets,
+        read from the same ``.ssv`` and checked by the same function
+        (`cosim.master.system_parameters`), with ``parameters`` on top; or
+        ``{(component, variable): value}`` (keys also as ``"component.variable"``); None:
+        no scenario (the FMUs' defaults).
     parameters : mapping, optional
         Overrides on top of the scenario, same key forms.
     sample_period : float, optional
         The controller's sample period [s]; the same as ``controller.sample_period`` (the two
         must not disagree).
+    system : path, optional
+        The SSP whose parameter sets a scenario name refers to (default
+        :data:`cosim.car.DEFAULT_SYSTEM`, ``fmus/FullVehicle.ssp``).
 
     Raises
     ------
@@ -279,12 +263,10 @@ def resolve_parameters(scenario, parameters: Optional[Mapping] = None,
     if scenario is None:
         base = {}
     elif isinstance(scenario, str):
-        from cosim.ssp import SCENARIOS
-        if scenario not in SCENARIOS:
-            raise ValueError(f"scenario must be one of {', '.join(SCENARIOS)} (cosim.ssp."
-                             f"SCENARIOS) or a dict {{(component, variable): value}} but was "
-                             f"{scenario!r}")
-        base = SCENARIOS[scenario]
+        from cosim import car
+        from cosim.master import system_parameters
+        base = system_parameters(car.DEFAULT_SYSTEM if system is None else system, scenario,
+                                 parameters)
     elif isinstance(scenario, Mapping):
         base = scenario
     else:
@@ -821,14 +803,15 @@ def simulate_reference(scenario, road: Optional[RoadProfile], duration: float,
                        sample_period: Optional[float] = None,
                        parameters: Optional[Mapping] = None, rtol: float = 1e-7,
                        atol: float = 1e-9, record: Optional[Sequence[str]] = None,
-                       method: str = "RK45") -> ReferenceResult:
+                       method: str = "RK45", system=None) -> ReferenceResult:
     """Integrate the coupled system monolithically (see the module docstring).
 
     Parameters
     ----------
     scenario : str, mapping or None
-        A scenario of ``cosim.ssp.SCENARIOS`` or ``{(component, variable): value}`` (keys also
-        ``"component.variable"``); None: the FMUs' defaults.
+        A parameter set of ``system`` (the values the master sets: `resolve_parameters`) or
+        ``{(component, variable): value}`` (keys also ``"component.variable"``); None: the
+        FMUs' defaults.
     road : RoadProfile or None
         Must cover ``[0, duration]``; None is a flat road.
     duration : float
@@ -845,6 +828,8 @@ def simulate_reference(scenario, road: Optional[RoadProfile], duration: float,
         The metrics are computed whatever is recorded.
     method : str
         solve_ivp's explicit Runge-Kutta method: "RK45" (default), "DOP853" or "RK23".
+    system : path
+        The SSP a scenario name refers to (default ``fmus/FullVehicle.ssp``).
 
     Returns
     -------
@@ -863,7 +848,7 @@ def simulate_reference(scenario, road: Optional[RoadProfile], duration: float,
     atol = _positive("atol", atol, "")
     if method not in ("RK45", "DOP853", "RK23"):
         raise ValueError(f"method must be 'RK45', 'DOP853' or 'RK23' but was {method!r}")
-    setup = resolve_parameters(scenario, parameters, sample_period)
+    setup = resolve_parameters(scenario, parameters, sample_period, system)
     period = setup.sample_period
     n_samples = round(duration / period)
     if n_samples < 1 or abs(n_samples * period - duration) > 1e-9 * max(1.0, duration):

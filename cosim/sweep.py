@@ -618,7 +618,7 @@ class Cache:
 
 def run_one(spec: dict, system) -> dict:
     """Run one spec in this process and return its record (never raises for a failed run)."""
-    from cosim.master import run
+    from cosim.car import run
     from cosim.road import generate_road
 
     spec = normalise_spec(spec)

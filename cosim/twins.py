@@ -41,7 +41,7 @@ def _road(seed: int, duration: float, step: float):
 def recorded_run(fmu_dir: Path, seed: int = 3, duration: float = 20.0,
                  step: float = 0.001) -> dict:
     """Every input of every FMU over a combined run of the Python car (`RECORD`)."""
-    from cosim.master import run
+    from cosim.car import run
     result = run(Path(fmu_dir) / "FullVehicle.ssp", scenario="combined",
                  road=_road(seed, duration, step), duration=duration, step=step,
                  record=RECORD)
@@ -146,7 +146,7 @@ def open_loop_evidence(fmu_dir: Path, native_dir: Optional[Path] = None, seed: i
 
 
 def _run(system: Path, scenario: str, seed: int, duration: float, step: float, **kw):
-    from cosim.master import run
+    from cosim.car import run
     road = None if "Road" in Path(system).name else _road(seed, duration, step)
     return run(system, scenario=scenario, road=road, duration=duration, step=step, **kw)
 

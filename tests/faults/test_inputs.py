@@ -124,7 +124,7 @@ def test_many_small_entries_are_held_to_the_ratio_as_a_whole(tmp_path):
 
 def test_a_zip_bomb_fmu_in_an_ssp_is_refused_before_any_fmu_loads(system_ssp, tmp_path,
                                                                   isolated_tmp):
-    from cosim.master import run
+    from cosim.car import run
     from cosim.system import SystemDescriptionError
 
     def bomb_fmu(data: bytes) -> bytes:
@@ -327,7 +327,7 @@ def test_replace_with_a_file_that_is_not_an_fmu_is_a_named_error(system_ssp, tmp
 
 
 def test_replace_with_a_zip_that_has_no_model_description_is_named(system_ssp, tmp_path):
-    from cosim.master import run
+    from cosim.car import run
     empty = tmp_path / "empty.fmu"
     with zipfile.ZipFile(empty, "w") as z:
         z.writestr("readme.txt", b"hello")
@@ -409,7 +409,7 @@ def test_a_road_value_of_1e300_gives_strict_json_with_the_reason(system_ssp, tmp
 
 
 def test_run_result_summary_is_strict(system_ssp):
-    from cosim.master import run
+    from cosim.car import run
     result = run(system_ssp, duration=0.01)
     result.metrics["body_acc_rms"] = float("nan")
     summary = result.summary()
@@ -444,7 +444,7 @@ def test_a_step_of_1e_12_is_refused_with_the_figure_and_what_helps(system_ssp, t
 @pytest.mark.parametrize("duration, step", [(0.1, 1e-12), (1e9, 1e-3)])
 def test_an_in_memory_run_that_would_not_fit_is_refused(system_ssp, duration, step,
                                                         isolated_tmp):
-    from cosim.master import run
+    from cosim.car import run
     with pytest.raises(ValueError) as caught:
         run(system_ssp, duration=duration, step=step)
     text = str(caught.value)
@@ -456,7 +456,7 @@ def test_an_in_memory_run_that_would_not_fit_is_refused(system_ssp, duration, st
 
 
 def test_the_memory_limit_is_settable(system_ssp, monkeypatch):
-    from cosim.master import run
+    from cosim.car import run
     monkeypatch.setenv("MRSC_MAX_MEMORY_BYTES", "1K")
     with pytest.raises(ValueError, match=r"101 rows of 35 columns in memory, 28,280 bytes "
                                          r"\(27.6 KiB\), above the limit of 1,024 bytes"):

@@ -53,7 +53,7 @@ def test_in_the_api_the_interrupt_is_a_keyboard_interrupt_with_the_result(system
 
     from cosim.algorithm import CosimError
     from cosim.lifecycle import Interrupted
-    from cosim.master import run
+    from cosim.car import run
     timer = threading.Timer(1.0, os.kill, (os.getpid(), signal.SIGINT))
     timer.start()
     try:

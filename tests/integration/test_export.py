@@ -72,7 +72,7 @@ def _container_run(container, road, start_values=None, stop=T, interval=H):
 
 
 def _ours(system_ssp, road, parameters=None):
-    from cosim.master import run
+    from cosim.car import run
     record = sorted(set(STATES.values()) | set(FORCES.values())
                     | {f"vehicle.{n}" for n in ACCELERATIONS}
                     | {f"damper_{c}.I_eff" for c in CORNERS})

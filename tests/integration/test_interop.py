@@ -75,7 +75,7 @@ def road_folder(road_ssp, tmp_path_factory):
 
 
 def _ours(system_ssp, road, parameters=None):
-    from cosim.master import run
+    from cosim.car import run
     result = run(system_ssp, scenario="combined", road=road, duration=T, step=H,
                  algorithm="jacobi", record=SIGNALS, parameters=parameters)
     assert result.status == "ok"
@@ -367,7 +367,7 @@ def test_the_readme_quotes_the_tested_example():
 def test_our_master_runs_the_self_contained_archive_with_the_same_numbers(road_ssp, ours):
     # our reader takes the component-level bindings (the combined scenario) of the archive;
     # in Jacobi the road FMU's output at t_k is the profile at t_k, as our system input is
-    from cosim.master import run
+    from cosim.car import run
     theirs = run(road_ssp, scenario=DEFAULT_SCENARIO, road=None, duration=T, step=H,
                  algorithm="jacobi", record=SIGNALS).data()
     for name in SIGNALS:

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from cosim.algorithm import CosimError
-from cosim.master import DEFAULT_RECORD, run
+from cosim.car import DEFAULT_RECORD, run
 from cosim.road import generate_road
 
 pytestmark = pytest.mark.fmu
@@ -146,10 +146,10 @@ def test_a_failure_mid_run_keeps_the_results_up_to_it(system_ssp, tmp_path):
     (dict(algorithm="rk4"), "algorithm must be one of gauss-seidel, jacobi but was 'rk4'"),
     (dict(core="fast"), "core must be one of auto, c, python but was .fast."),
     (dict(scenario="sporty"), "sporty"),
-    (dict(record=["vehicle.a_gg"]), r"vehicle has no variable 'a_gg'; did you mean vehicle.a_g"),
+    (dict(record=["vehicle.a_gg"]), r"vehicle has no variable 'a_gg'; did you mean .vehicle.a_g."),
     (dict(record=["chassis.a_g"]), "unknown component 'chassis'"),
     (dict(parameters={"controller.alfa": 0.5}),
-     r"controller has no parameter 'alfa'; did you mean controller.alpha\?"),
+     r"controller has no parameter 'alfa'; did you mean 'controller.alpha'\?"),
     (dict(parameters={"vehicle.sprung_mass": float("nan")}),
      "vehicle.sprung_mass must be a finite number"),
     (dict(road=generate_road("D", 40.0, duration=0.05)), r"the road covers \[0.0, 0.05"),
@@ -176,7 +176,7 @@ def test_cli_run_writes_series_summary_and_plot_quietly(system_ssp, tmp_path):
         capture_output=True, text=True, timeout=300, cwd=Path(__file__).resolve().parents[2])
     assert proc.returncode == 0, proc.stderr
     summary = json.loads(proc.stdout)
-    assert summary["status"] == "ok" and summary["settings"]["road"]["road_class"] == "D"
+    assert summary["status"] == "ok" and summary["settings"]["inputs"]["road_class"] == "D"
     assert proc.stderr == ""  # no progress bar when stderr is not a terminal
     for name in ("timeseries.csv", "summary.json", "signals.png"):
         assert (out / name).stat().st_size > 0

@@ -485,7 +485,7 @@ def test_closed_loop_controlled_rms_agree_within_half_a_percent_over_5_seeds(twi
 
 
 def _metrics(system, seed=2, **kw):
-    from cosim.master import run
+    from cosim.car import run
     from cosim.road import generate_road
     road = generate_road("D", 40.0, duration=20.001, dt=0.001, seed=seed, mode="delayed")
     result = run(system, scenario="combined", road=road, duration=20.0, record=(), **kw)

@@ -149,7 +149,7 @@ def libcosim_native(native_fmus, tmp_path_factory):
 
 
 def _ours_jacobi(ssp: Path, duration: float) -> dict:
-    from cosim.master import run
+    from cosim.car import run
     result = run(ssp, scenario="combined", road=None, duration=duration, step=H,
                  algorithm="jacobi", record=SIGNALS)
     assert result.status == "ok"

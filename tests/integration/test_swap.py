@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cosim.master import run
+from cosim.car import run
 from cosim.road import generate_road
 from cosim.system import SystemDescriptionError
 

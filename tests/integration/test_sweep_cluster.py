@@ -76,7 +76,7 @@ def test_a_killed_sweep_resumes_without_recomputing(system_ssp, tmp_path, client
     assert run_sweep(full, system_ssp, tmp_path, client=third, plots=False).n_submitted == 0
     assert third.submitted == []
     # a run of the sweep is a run of the master: same metrics
-    from cosim.master import run
+    from cosim.car import run
     from cosim.road import generate_road
     spec = full[3]
     road = generate_road("D", 40.0, duration=0.201, dt=0.001, seed=spec["seed"])

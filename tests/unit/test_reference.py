@@ -20,8 +20,16 @@ from damper_fmu.physics import DamperParams, mr_force
 from vehicle_fmu import physics as vehicle
 from vehicle_fmu.physics import PlantModel, VehicleParams
 
-CORNERS = ("FL", "FR", "RL", "RR")
+CORNERS = ("FL", "FR", "RL", "RR")  # written out: the tests' own, not the code's
 VEHICLE = [f"vehicle.{n}" for n in vehicle.OUTPUT_NAMES]
+
+
+@pytest.fixture(autouse=True)
+def scenarios_of_the_built_system(system_ssp, monkeypatch):
+    """A scenario name is read from the system's parameter sets, as the master reads it:
+    here those of the freshly built FullVehicle.ssp."""
+    from cosim import car
+    monkeypatch.setattr(car, "DEFAULT_SYSTEM", system_ssp)
 
 
 def profile(t, tracks):
@@ -111,14 +119,20 @@ def test_scenarios_map_onto_the_dataclasses():
 
 
 @pytest.mark.parametrize("scenario, parameters, message", [
-    ("sporty", None, r"scenario must be one of passive, skyhook"),
-    ("combined", {"controller.alhpa": 0.5, ("damper_XX", "c_0"): 1.0},
+    # a scenario name: the system's parameter set, checked as the master checks it
+    ("sporty", None, r"unknown parameter set 'sporty' in system 'FullVehicle'"),
+    ("combined", {"controller.alhpa": 0.5},
+     r"controller has no parameter 'alhpa'; did you mean 'controller.alpha'"),
+    ("combined", {"damper_FR.passive": "yes"}, r"damper_FR\.passive must be true or false"),
+    ("combined", {"nodot": 1.0}, r"nodot: a parameter is named component\.variable"),
+    # the values themselves: the reference's own checks
+    (SCENARIOS["combined"], {"controller.alhpa": 0.5, ("damper_XX", "c_0"): 1.0},
      r"unknown parameter\(s\) controller\.alhpa, damper_XX\.c_0"),
-    ("combined", {"vehicle.sprung_mass": -3.0},
+    (SCENARIOS["combined"], {"vehicle.sprung_mass": -3.0},
      r"vehicle: sprung_mass must be > 0 kg and <= 100000 kg but was -3\.0"),
-    ("combined", {"damper_FR.passive": "yes"}, r"damper_FR\.passive must be a Boolean"),
-    ("combined", {"controller.strategy": 7}, r"controller: strategy must be one of"),
-    ("combined", {"nodot": 1.0}, r"parameter key must be"),
+    (SCENARIOS["combined"], {"damper_FR.passive": "yes"}, r"damper_FR\.passive must be a Boolean"),
+    (SCENARIOS["combined"], {"controller.strategy": 7}, r"controller: strategy must be one of"),
+    (SCENARIOS["combined"], {"nodot": 1.0}, r"parameter key must be"),
 ])
 def test_bad_parameters_are_named(scenario, parameters, message):
     with pytest.raises(ValueError, match=message):
@@ -141,12 +155,6 @@ def test_bad_arguments_are_named(kwargs, message):
     args.update(kwargs)
     with pytest.raises(ValueError, match=message):
         simulate_reference(**args)
-
-
-def test_default_record_is_the_masters():
-    # the names the co-simulation master records (cosim.master.DEFAULT_RECORD)
-    master = pytest.importorskip("cosim.master")
-    assert ref.DEFAULT_RECORD == master.DEFAULT_RECORD
 
 
 # --- at rest --------------------------------------------------------------------------------
