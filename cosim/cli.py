@@ -326,6 +326,8 @@ def make_parser() -> argparse.ArgumentParser:
     add_export_system_parser(sub)
     from cosim.twins import add_parser as add_twins_parser
     add_twins_parser(sub)
+    from cosim.plot_cmd import add_parser as add_plot_parser
+    add_plot_parser(sub)
     return parser
 
 
