@@ -73,6 +73,7 @@ def _read_csv(path: Path) -> dict:
     try:
         with path.open("rb") as fh:
             head = fh.readline()
+            first_row = fh.readline()
         head.decode("utf-8")
     except UnicodeDecodeError:
         raise ValueError(f"{path} is not a CSV file (its first line is not text)") from None
@@ -85,6 +86,8 @@ def _read_csv(path: Path) -> dict:
     if names[0] != "time":
         raise ValueError(f"{path} is not a result CSV: its first column must be 'time' "
                          f"(the FMI cross-check rules) but is {names[0][:40]!r}")
+    if not first_row.strip():
+        raise ValueError(f"{path} holds a header but no rows")
     import warnings
     try:
         with warnings.catch_warnings():
