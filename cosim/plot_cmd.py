@@ -93,7 +93,10 @@ def _read_csv(path: Path) -> dict:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # numpy's "empty input file" warning
             data = read_result_csv(path)
-    except (ValueError, IndexError) as exc:
+    except IndexError:  # more names than columns: a header that does not fit the rows
+        raise ValueError(f"{path} cannot be read as a result CSV: its header names "
+                         f"{len(names)} columns but its rows hold fewer") from None
+    except ValueError as exc:
         detail = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         raise ValueError(f"{path} cannot be read as a result CSV of {len(names)} numeric "
                          f"columns: {detail}") from None
@@ -422,7 +425,8 @@ def add_parser(subparsers) -> None:
                     "column time). The first argument is a RESULT; each following one that is "
                     "an existing file or folder is another RESULT, overlaid in its own style; "
                     "the rest are SIGNAL names. No SIGNAL: the body's heave, pitch and roll "
-                    "accelerations and angles, else the first four columns.",
+                    "accelerations and angles, else the first four columns. Options go before "
+                    "or after the RESULTs and SIGNALs, not between them.",
         epilog="examples: mr-cosim plot runs/combined; mr-cosim plot runs/passive "
                "runs/combined vehicle.a_g vehicle.defl_FR --from 2 --to 4 --out cmp.svg")
     p.add_argument("arguments", nargs="+", metavar="RESULT|SIGNAL",
