@@ -96,12 +96,12 @@ def _read_csv(path: Path) -> dict:
     except IndexError:  # more names than columns: a header that does not fit the rows
         raise ValueError(f"{path} cannot be read as a result CSV: its header names "
                          f"{len(names)} columns but its rows hold fewer") from None
+    except UnicodeDecodeError:
+        raise ValueError(f"{path} is not a CSV file (it is not text)") from None
     except ValueError as exc:
         detail = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         raise ValueError(f"{path} cannot be read as a result CSV of {len(names)} numeric "
                          f"columns: {detail}") from None
-    except UnicodeDecodeError:
-        raise ValueError(f"{path} is not a CSV file (it is not text)") from None
     t = data.get("time")
     if t is None or len(t) == 0:
         raise ValueError(f"{path} holds a header but no rows")
@@ -226,6 +226,8 @@ def choose_signals(results, signals=None) -> list:
     body = [s for s in BODY_SIGNALS if s in shared]
     if body:
         return body
+    if not shared and len(results) == 1:
+        raise ValueError(f"{results[0].source} holds no signal, only 'time'")
     if not shared:
         raise ValueError("the RESULTs share no signal: " + "; ".join(
             f"{r.source} has {', '.join(r.columns[:8]) or 'none'}" for r in results))

@@ -277,6 +277,8 @@ def test_errors_are_one_line_and_exit_2(tmp_path, capsys):
     (b'"time","x"\n0,1\n0.1\n', "cannot be read as a result CSV of 2 numeric columns"),
     (b'"time","x"\n0,1\n0.1,abc\n', "cannot be read as a result CSV"),
     (b'"time","x","y"\n0,1\n0.1,2\n', "its header names 3 columns but its rows hold fewer"),
+    (b'"time"\n0\n0.1\n', "holds no signal, only 'time'"),
+    (b'"time","x"\n0,1\n0.1,\xff\xfe\n', "is not a CSV file (it is not text)"),
     (b'"time","x"\n0,1\n0.2,2\n0.1,3\n', "time must not decrease but goes from 0.2 to 0.1 s"),
 ])
 def test_an_unreadable_csv_is_named(tmp_path, capsys, content, message):
