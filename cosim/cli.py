@@ -145,7 +145,8 @@ def _cmd_run(args) -> int:
             if key in m:
                 print(f"  {key:<18} {m[key]:.4g} {result.units.get(key, '')}")
         if not is_car:
-            print(f"  recorded {len(result.units) - 1} signals")
+            print(f"  recorded {len(result.units) - 1} signals (mr-cosim plot {out} "
+                  "draws them)")
         print(f"wrote {out / 'timeseries.csv'}, {out / 'summary.json'}"
               + (f", {out / 'signals.png'}" if drawn else ""))
     return 0

@@ -238,7 +238,7 @@ def choose_signals(results, signals=None) -> list:
 def _parts(r: Result) -> dict:
     """What tells a run apart, each as readable text (empty where unknown)."""
     s = r.settings
-    road = s.get("road") if isinstance(s.get("road"), dict) else {}
+    road = s.get("inputs") if isinstance(s.get("inputs"), dict) else {}
     speed = road.get("speed")
     scenario = s.get("scenario")
     params = s.get("parameters") if isinstance(s.get("parameters"), dict) else {}

@@ -43,7 +43,7 @@ def _lines(ax):
 @pytest.fixture(scope="module")
 def runs(system_ssp, tmp_path_factory):
     """Run folders of a passive and a combined run on the same road (0.5 s)."""
-    from cosim.master import run
+    from cosim.car import run
     from cosim.road import generate_road
     base = tmp_path_factory.mktemp("plot_runs")
     road = generate_road("D", 40.0, duration=DURATION + 0.001, dt=0.001, seed=1)
@@ -116,7 +116,7 @@ def test_cli_overlay_default_out_and_a_run_result_from_python(runs, capsys, syst
     assert main(["plot", str(runs["combined"])]) == 0
     assert (runs["combined"] / "plot.png").stat().st_size > 10_000
     # a RunResult in memory: its own units and settings
-    from cosim.master import run
+    from cosim.car import run
     result = run(system_ssp, scenario="skyhook", road=None, duration=0.2, progress=False)
     fig = plot_cmd.plot(result, ["vehicle.defl_FR"])
     assert fig.axes[0].get_ylabel() == "[m]"
