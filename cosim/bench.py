@@ -156,7 +156,7 @@ print(json.dumps({"peak_rss_mb": peak_rss_mb(),
 
 _ROAD_CSV_CHILD = _PEAK_RSS + """
 import json, os, resource, sys, time
-from cosim.road import read_road_csv
+from cosim.road_csv import read_road_csv
 started = time.perf_counter()
 road = read_road_csv(sys.argv[1])
 print(json.dumps({"peak_rss_mb": peak_rss_mb(),

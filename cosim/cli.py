@@ -67,7 +67,8 @@ def _parse_replace(items) -> dict:
 
 
 def _road_from_args(args, duration: float):
-    from cosim.road import generate_road, read_road_csv
+    from cosim.road import generate_road
+    from cosim.road_csv import read_road_csv
     if args.road_csv:
         return read_road_csv(args.road_csv, speed_kmh=args.speed_kmh)
     # one step more than the run, so that the last communication point is covered exactly
@@ -392,8 +393,14 @@ def main(argv=None) -> int:
 
 def _main(argv=None) -> int:
     from cosim.algorithm import CosimError
-    from cosim.lifecycle import (Interrupted, OutputFolderBusy, deferred_signals, exit_code,
-                                 os_error_message, pending_signal)
+    from cosim.lifecycle import (
+        Interrupted,
+        OutputFolderBusy,
+        deferred_signals,
+        exit_code,
+        os_error_message,
+        pending_signal,
+    )
     parser = make_parser()
     args = parser.parse_args(argv)
     prog = f"mr-cosim {args.command}"

@@ -1,4 +1,5 @@
-"""Unit tests of cosim/road.py (road excitation, paper Sec. II.B, eq. (10))."""
+"""Unit tests of cosim/road.py (road excitation, paper Sec. II.B, eq. (10)) and
+cosim/road_csv.py (measured profiles)."""
 
 import math
 
@@ -12,11 +13,11 @@ from cosim.road import (
     generate_road,
     iso8608_psd,
     iso8608_temporal_psd,
-    read_road_csv,
     road_model_psd,
     road_model_track,
     road_model_variance,
 )
+from cosim.road_csv import read_road_csv
 
 V40 = 40.0 / 3.6  # 40 km/h in m/s (paper Sec. II.B speed)
 
