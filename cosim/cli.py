@@ -7,7 +7,7 @@ import signal
 import sys
 from pathlib import Path
 
-DEFAULT_FMU_DIR = Path("fmus")
+from cosim.cli_common import DEFAULT_FMU_DIR, system_path
 
 
 def _version() -> str:
@@ -16,17 +16,6 @@ def _version() -> str:
         return version("mr-suspension-cosim")
     except Exception:  # a source tree that is not installed
         return "(not installed)"
-
-
-def _system_path(path: str) -> str:
-    """The SSP to run; a missing default names the folder looked in and what builds it."""
-    p = Path(path)
-    if not p.exists():
-        default = p == DEFAULT_FMU_DIR / p.name
-        hint = (f"; run mr-cosim build in {Path.cwd()} first (it writes {p}), or give "
-                "--system" if default else "")
-        raise FileNotFoundError(f"no system file {p.absolute()}{hint}")
-    return path
 
 
 def _cmd_build(args) -> int:
@@ -40,165 +29,6 @@ def _cmd_build(args) -> int:
     build_road_system(out, force=args.force)
     from cosim.native_build import build_native_all
     build_native_all(out, force=args.force)
-    return 0
-
-
-def _parse_set(items) -> dict:
-    """``--set component.variable=value`` as ``{name: Text(value)}``: the value is read as
-    the variable's type when the run checks it (cosim.params)."""
-    from cosim.params import Text
-    out = {}
-    for item in items or ():
-        if "=" not in item or "." not in item.split("=", 1)[0]:
-            raise ValueError(f"--set expects component.variable=value but was {item!r}")
-        key, value = item.split("=", 1)
-        out[key.strip()] = Text(value.strip())
-    return out
-
-
-def _parse_replace(items) -> dict:
-    out = {}
-    for item in items or ():
-        if "=" not in item:
-            raise ValueError(f"--replace expects COMPONENT=PATH.fmu but was {item!r}")
-        name, path = item.split("=", 1)
-        out[name.strip()] = path.strip()
-    return out
-
-
-def _road_from_args(args, duration: float):
-    from cosim.road import generate_road
-    from cosim.road_csv import read_road_csv
-    if args.road_csv:
-        return read_road_csv(args.road_csv, speed_kmh=args.speed_kmh)
-    # one step more than the run, so that the last communication point is covered exactly
-    return generate_road(args.road_class, args.speed_kmh, duration=duration + args.step,
-                         dt=args.step, seed=args.seed, mode=args.road_mode)
-
-
-def _cmd_run(args) -> int:
-    """Any FMI 2.0 co-simulation SSP; the car (a system with a ``vehicle`` component) gets
-    its road, its default recording and its metrics (cosim.car)."""
-    from cosim import car
-    from cosim.algorithm import CosimError
-    from cosim.lifecycle import Interrupted, exit_code
-    from cosim.master import Execution, TableInputs, run_guarded
-    out = Path(args.out)
-    system = _system_path(args.system)
-    kind = {}
-
-    def work():
-        with Execution(system, duration=args.duration, step=args.step,
-                       algorithm=args.algorithm, extrapolation=args.extrapolation,
-                       output_interval=args.output_interval, core=args.core,
-                       replace=_parse_replace(args.replace)) as ex:
-            common = dict(parameters=_parse_set(args.set), record=args.record or None,
-                          out_dir=out, progress=False if args.no_progress else None)
-            if car.is_car(ex):
-                kind["car"] = True
-                road = _road_from_args(args, args.duration) if ex.system.inputs else None
-                return car.run_on(ex, scenario=args.scenario or "combined", road=road,
-                                  **common)
-            kind["car"] = False
-            inputs = None
-            if args.input:
-                from fmpy.util import read_csv
-                inputs = TableInputs(read_csv(args.input), source=str(args.input))
-            return ex.run(scenario=args.scenario, inputs=inputs, **common)
-
-    try:
-        result = run_guarded(out, work)
-    except (CosimError, Interrupted, OSError) as exc:
-        partial = getattr(exc, "result", None)
-        if partial is None:
-            raise
-        if isinstance(exc, Interrupted):
-            print(f"mr-cosim run: {exc}", file=sys.stderr)
-        else:
-            print(f"mr-cosim run: error: {partial.error}", file=sys.stderr)
-        reached = partial.time_reached
-        print(f"results up to t={reached:.6g} s are in {out} (summary.json: "
-              f"\"status\": \"{partial.status}\")" if reached is not None else
-              f"summary.json in {out} says \"status\": \"{partial.status}\"", file=sys.stderr)
-        return exit_code(exc) if isinstance(exc, Interrupted) else 1
-    is_car = kind.get("car", False)
-    scenario = result.settings.scenario
-    drawn = is_car and not args.no_plot
-    if drawn:
-        from cosim.plots import plot_run
-        road = result.settings.inputs
-        road_text = (f"road {args.road_csv}" if args.road_csv else
-                     f"ISO 8608 class {args.road_class}, {args.speed_kmh:g} km/h, seed "
-                     f"{args.seed}" if road.get("source") not in (None, "flat") else
-                     "road inside the system")
-        display = result.display if result.display is not None else result.data()
-        plot_run(display, out / "signals.png",
-                 title=f"{scenario}, {road_text}, step {args.step:g} s")
-    if args.json:
-        print(json.dumps(result.summary(), allow_nan=False))
-    else:
-        m = result.metrics
-        print(f"{scenario or 'run'}: {result.n_steps} steps in {result.wall_time_s:.2f} s "
-              f"({args.duration / result.wall_time_s:.1f} x real time, loop in "
-              f"{'C' if result.loop == 'c' else 'Python'})")
-        for key in ("body_acc_rms", "pitch_acc_rms", "roll_acc_rms", "body_acc_peak",
-                    "pitch_acc_peak", "roll_acc_peak", "susp_travel_peak", "tyre_load_rms"):
-            if key in m:
-                print(f"  {key:<18} {m[key]:.4g} {result.units.get(key, '')}")
-        if not is_car:
-            print(f"  recorded {len(result.units) - 1} signals (mr-cosim plot {out} "
-                  "draws them)")
-        print(f"wrote {out / 'timeseries.csv'}, {out / 'summary.json'}"
-              + (f", {out / 'signals.png'}" if drawn else ""))
-    return 0
-
-
-def _cmd_modes(args) -> int:
-    from vehicle_fmu.physics import modal_analysis
-    modes = modal_analysis()
-    if args.json:
-        print(json.dumps({"frequencies_hz": [m.frequency_hz for m in modes],
-                          "modes": [m.label for m in modes]}))
-        return 0
-    names = ("z_g", "theta", "phi", "z_us_FL", "z_us_FR", "z_us_RL", "z_us_RR")
-    print("Undamped natural frequencies of the 7-DOF vehicle (paper Sec. II.D)")
-    print(f"{'#':>2} {'f [Hz]':>8}  {'mode':<26}" + "".join(f"{n:>9}" for n in names))
-    for k, m in enumerate(modes, 1):
-        print(f"{k:>2} {m.frequency_hz:8.3f}  {m.label:<26}"
-              + "".join(f"{v:9.3f}" for v in m.shape))
-    print("mode shapes normalised to a largest entry of 1 (m for heave and wheels, rad for "
-          "pitch and roll)")
-    return 0
-
-
-def _cmd_damper_loops(args) -> int:
-    from cosim.damper_loops import write_loops
-    paths = write_loops(Path(args.out), amplitude=args.amplitude, frequency=args.frequency)
-    print(f"wrote {paths['csv']}\nwrote {paths['png']}")
-    return 0
-
-
-def _cmd_identify_damper(args) -> int:
-    from cosim.damper_identification import identify_default
-    from damper_fmu.physics import DamperParams, equivalent_damping
-    sigma_v, identified = identify_default()
-    shipped = DamperParams()
-    ceq = {f"{i:.2f}": equivalent_damping(shipped, i, sigma_v)
-           for i in (0.0, 0.25, 0.5, 0.75, 1.0)}
-    result = {
-        "suspension_velocity_rms_m_per_s": sigma_v,
-        "identified": {k: getattr(identified, k) for k in ("alpha_0", "alpha_1", "c_0", "c_1",
-                                                           "beta", "delta")},
-        "shipped_equivalent_damping_N_s_per_m": ceq,
-    }
-    if args.json:
-        print(json.dumps(result))
-        return 0
-    print(f"RMS suspension velocity, passive car, ISO 8608 class D, 40 km/h: {sigma_v:.4f} m/s")
-    print("identified coefficients: " + ", ".join(
-        f"{k} = {v:.6g}" for k, v in result["identified"].items()))
-    print("equivalent viscous damping of the shipped defaults [N*s/m]: " + ", ".join(
-        f"{k} A: {v:.0f}" for k, v in ceq.items()))
     return 0
 
 
@@ -218,7 +48,7 @@ def _cmd_compare(args) -> int:
     out = Path(args.out)
     command = "mr-cosim " + " ".join(sys.argv[1:]) if sys.argv[1:2] == ["compare"] else \
         f"mr-cosim compare --seeds {args.seeds} --duration {args.duration:g} --out {args.out}"
-    result = cmp.compare(_system_path(args.system), seeds=args.seeds, duration=args.duration, step=args.step,
+    result = cmp.compare(system_path(args.system), seeds=args.seeds, duration=args.duration, step=args.step,
                          road_class=args.road_class, speed_kmh=args.speed_kmh,
                          road_mode=args.road_mode)
     extra = {}
@@ -258,57 +88,6 @@ def make_parser() -> argparse.ArgumentParser:
     p.add_argument("--force", action="store_true", help="rebuild even if up to date")
     p.set_defaults(func=_cmd_build)
 
-    p = sub.add_parser("run", help="run an SSP system: the full vehicle on a road, or any "
-                                   "FMI 2.0 co-simulation system",
-                       description="Run an SSP system of FMI 2.0 co-simulation FMUs. The "
-                                   "car (a system with a 'vehicle' component) is driven over "
-                                   "a road and gets the paper's metrics; any other system "
-                                   "runs as it is, its own inputs fed by --input, recording "
-                                   "every output.")
-    p.add_argument("--system", default=str(DEFAULT_FMU_DIR / "FullVehicle.ssp"),
-                   help="SSP file (default: fmus/FullVehicle.ssp)")
-    p.add_argument("--scenario", default=None,
-                   help="parameter set of the SSP; the car's: passive, skyhook, combined, "
-                        "groundhook, hybrid (default: combined for the car, none otherwise)")
-    p.add_argument("--input", metavar="CSV",
-                   help="a system that is not the car: a CSV (time first, one column per "
-                        "system input) that feeds the system's own inputs, linearly "
-                        "interpolated")
-    p.add_argument("--road-class", default="D", help="ISO 8608 class A..H (default: D)")
-    p.add_argument("--speed-kmh", type=float, default=40.0, help="vehicle speed (default: 40)")
-    p.add_argument("--seed", type=int, default=1, help="road seed (default: 1)")
-    p.add_argument("--road-mode", default="delayed", choices=("delayed", "independent"),
-                   help="rear wheels on the front tracks delayed, or four independent tracks")
-    p.add_argument("--road-csv", help="a measured road profile (CSV) instead of ISO 8608")
-    p.add_argument("--duration", type=float, default=20.0, help="simulated time [s] (default 20)")
-    p.add_argument("--step", type=float, default=0.001, help="communication step [s] "
-                                                             "(default 0.001)")
-    p.add_argument("--algorithm", default="gauss-seidel", choices=("gauss-seidel", "jacobi"))
-    p.add_argument("--extrapolation", default=None, choices=("midpoint", "none"),
-                   help="gauss-seidel: extrapolate the inputs that lag a step (the damper "
-                        "forces) to the step's midpoint (default midpoint; jacobi: none)")
-    p.add_argument("--output-interval", type=float, default=None,
-                   help="recording interval [s] (default: every step)")
-    p.add_argument("--core", default="auto", choices=("auto", "c", "python"),
-                   help="the stepping loop: in C where it is installed (default), or "
-                        "always C, or Python; the numbers are the same")
-    p.add_argument("--record", action="extend", nargs="+", metavar="COMPONENT.VARIABLE",
-                   help="variables to record, repeatable (default: the car: what the "
-                        "paper's evaluation needs; any other system: every output)")
-    p.add_argument("--set", action="extend", nargs="+", metavar="COMPONENT.VARIABLE=VALUE",
-                   help="parameter overrides on top of the scenario, repeatable; each value "
-                        "is read as its variable's type (true/false, a whole number, a "
-                        "number)")
-    p.add_argument("--replace", action="append", metavar="COMPONENT=PATH.fmu",
-                   help="run with another FMU in place of a component, e.g. "
-                        "controller=MyController.fmu (repeatable)")
-    p.add_argument("--out", required=True, help="output folder (one run at a time)")
-    p.add_argument("--json", action="store_true", help="print the summary as JSON")
-    p.add_argument("--no-plot", action="store_true", help="do not draw signals.png")
-    p.add_argument("--no-progress", action="store_true",
-                   help="no progress bar (there is none when stderr is not a terminal)")
-    p.set_defaults(func=_cmd_run)
-
     p = sub.add_parser("compare", help="the paper's evaluation: passive, skyhook and combined "
                                        "on the same roads, beside the paper's numbers")
     p.add_argument("--system", default=str(DEFAULT_FMU_DIR / "FullVehicle.ssp"))
@@ -330,38 +109,15 @@ def make_parser() -> argparse.ArgumentParser:
     p.add_argument("--convergence-duration", type=float, default=5.0)
     p.set_defaults(func=_cmd_compare)
 
-    p = sub.add_parser("modes", help="undamped natural frequencies and mode shapes")
-    p.add_argument("--json", action="store_true", help="print JSON")
-    p.set_defaults(func=_cmd_modes)
-
-    p = sub.add_parser("damper-loops", help="force-displacement and force-velocity loops "
-                                            "(the paper's Fig. 3) as PNG and CSV")
-    p.add_argument("--out", required=True, help="output folder")
-    p.add_argument("--amplitude", type=float, default=0.004, help="amplitude [m] (default 0.004)")
-    p.add_argument("--frequency", type=float, default=4.0, help="frequency [Hz] (default 4)")
-    p.set_defaults(func=_cmd_damper_loops)
-
-    p = sub.add_parser("identify-damper", help="identify the MR damper coefficients and "
-                                               "print the equivalent damping they give")
-    p.add_argument("--json", action="store_true", help="print JSON")
-    p.set_defaults(func=_cmd_identify_damper)
-
     p = sub.add_parser("variables", help="the FMUs' variable tables in Markdown")
     p.add_argument("fmu", nargs="*", help="FMU name(s) (default: all)")
     p.set_defaults(func=_cmd_variables)
 
-    from cosim.bench import add_parser as add_bench_parser
-    from cosim.export import add_parser as add_export_system_parser
-    from cosim.sweep import add_parser as add_sweep_parser
-    from cosim.validate import add_parser as add_validate_parser
-    add_validate_parser(sub)
-    add_sweep_parser(sub)
-    add_bench_parser(sub)
-    add_export_system_parser(sub)
-    from cosim.twins import add_parser as add_twins_parser
-    add_twins_parser(sub)
-    from cosim.plot_cmd import add_parser as add_plot_parser
-    add_plot_parser(sub)
+    from cosim import (bench, damper_identification, damper_loops, export, modes, plot_cmd,
+                       run_cmd, sweep, twins, validate)
+    for module in (run_cmd, plot_cmd, modes, damper_loops, damper_identification, validate,
+                   sweep, bench, export, twins):
+        module.add_parser(sub)
     return parser
 
 

@@ -7,6 +7,7 @@ Only matplotlib's object API (:class:`matplotlib.figure.Figure`): no pyplot and 
 """
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import numpy as np
@@ -49,6 +50,30 @@ def new_figure(width: float, height: float):
     """A :class:`~matplotlib.figure.Figure` with the constrained layout (no pyplot)."""
     from matplotlib.figure import Figure
     return Figure(figsize=(width, height), layout="constrained")
+
+
+DPI_RANGE = (10, 600)
+
+
+def check_dpi(dpi) -> float:
+    """``dpi`` as a float if it lies in :data:`DPI_RANGE`, else ValueError naming it."""
+    lo, hi = DPI_RANGE
+    if not (isinstance(dpi, (int, float)) and not isinstance(dpi, bool)
+            and math.isfinite(dpi) and lo <= dpi <= hi):
+        shown = f"{dpi:g}" if isinstance(dpi, (int, float)) else repr(dpi)
+        raise ValueError(f"--dpi must be between {lo} and {hi} but was {shown}")
+    return float(dpi)
+
+
+def add_figure_options(parser, formats: bool = True) -> None:
+    """``--format png|svg|pdf`` (unless the command takes the format from a file name) and
+    ``--dpi``, the same on every command that draws."""
+    if formats:
+        parser.add_argument("--format", default="png", choices=FORMATS,
+                            help="figure format (default png; svg and pdf are vector)")
+    parser.add_argument("--dpi", type=float, default=DPI,
+                        help=f"resolution of PNG figures and of raster parts of SVG/PDF "
+                             f"(default {DPI}, {DPI_RANGE[0]} to {DPI_RANGE[1]})")
 
 
 def check_format(format: str) -> str:

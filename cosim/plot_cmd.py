@@ -36,7 +36,6 @@ BODY_SIGNALS = ("vehicle.a_g", "vehicle.alpha_theta", "vehicle.alpha_phi",
                 "vehicle.z_g", "vehicle.theta", "vehicle.phi")
 #: Columns drawn by default from a CSV that holds none of :data:`BODY_SIGNALS`.
 DEFAULT_COLUMNS = 4
-DPI_RANGE = (10, 600)
 #: The looks of overlaid runs whose scenarios do not tell them apart: the first wide and
 #: grey at the back, the second thin and red on top, then dashed, dash-dotted, dotted.
 RUN_STYLES = (
@@ -304,19 +303,11 @@ def _unit_label(results, signal: str) -> str:
 
 
 # --------------------------------------------------------------------------- drawing
-def check_dpi(dpi) -> float:
-    lo, hi = DPI_RANGE
-    if not (isinstance(dpi, (int, float)) and math.isfinite(dpi) and lo <= dpi <= hi):
-        shown = f"{dpi:g}" if isinstance(dpi, (int, float)) else repr(dpi)
-        raise ValueError(f"--dpi must be between {lo} and {hi} but was {shown}")
-    return float(dpi)
-
-
 def figure(results, signals=None, start=None, stop=None, dpi: float = figures.DPI):
     """The :class:`~matplotlib.figure.Figure` of ``signals`` (default: see
     :func:`choose_signals`) of ``results`` (:func:`read_result` objects) in the window
     ``[start, stop]`` [s]; ``dpi`` sets the envelopes' resolution."""
-    dpi = check_dpi(dpi)
+    dpi = figures.check_dpi(dpi)
     start, stop = window(results, start, stop)
     signals = choose_signals(results, signals)
     names, title, subtitle = names_and_title(results)
@@ -442,13 +433,13 @@ def add_parser(subparsers) -> None:
                         "RESULT/plot_vs_OTHER.png for an overlay, NAME.plot.png beside a CSV)")
     p.add_argument("--dpi", type=float, default=figures.DPI,
                    help=f"resolution of a PNG [dots per inch] (default {figures.DPI}, "
-                        f"{DPI_RANGE[0]} to {DPI_RANGE[1]})")
+                        f"{figures.DPI_RANGE[0]} to {figures.DPI_RANGE[1]})")
     p.set_defaults(func=_cmd_plot)
 
 
 def _cmd_plot(args) -> int:
     sources, signals = split_arguments(args.arguments)
-    check_dpi(args.dpi)
+    figures.check_dpi(args.dpi)
     if args.out is not None:
         out_format(args.out)  # before anything is read
     results = [read_result(s) for s in sources]
