@@ -326,6 +326,8 @@ def make_parser() -> argparse.ArgumentParser:
     add_export_system_parser(sub)
     from cosim.twins import add_parser as add_twins_parser
     add_twins_parser(sub)
+    from cosim.docs import add_parser as add_docs_parser
+    add_docs_parser(sub)
     return parser
 
 

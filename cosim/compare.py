@@ -63,7 +63,7 @@ PAPER_ERRATA = (
      "garbled; Fig. 3 is redrawn for 0 to 1 A in 0.25 A steps"),
     ("Sec. V.A: \"The mean square (RMS) values\"", "root mean square"),
     ("Sec. III: no coefficients of eq. (11)", "identified from the paper's 1200 / 2700 N*s/m "
-     "optimal range (see the README)"),
+     "optimal range (docs/equations.md)"),
 )
 
 

@@ -356,7 +356,7 @@ def test_the_libcosim_example_of_the_guide_runs_and_gives_our_numbers(road_ssp, 
 
 
 def test_the_readme_quotes_the_tested_example():
-    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    readme = (ROOT / "docs" / "interop.md").read_text(encoding="utf-8")
     if "docs/libcosim_example.py" not in readme:
         pytest.skip("the README does not show docs/libcosim_example.py (yet)")
     blocks = re.findall(r"```python\n(.*?)```", readme, flags=re.S)

@@ -171,7 +171,7 @@ def test_severity_follows_the_standard(name, severity, section):
 
 
 def test_the_readme_severity_table_is_the_one_the_code_has():
-    readme = (ROOT / "README.md").read_text()
+    readme = (ROOT / "docs" / "validate.md").read_text()
     section = readme.split("<!-- validate-severities:begin -->")[1].split(
         "<!-- validate-severities:end -->")[0]
     assert section.strip() == severity_table().strip(), \
@@ -254,7 +254,7 @@ def test_strict_fails_our_pythonfmu_fmus_on_that_warning_as_the_readme_shows(fmu
     assert proc.returncode == 1
     assert proc.stdout.rstrip().splitlines()[-1].startswith("validate: FAILED: 1 of 1 file")
     # every line of the README's JUnit excerpt is in the file ("…" stands for anything)
-    readme = (ROOT / "README.md").read_text()
+    readme = (ROOT / "docs" / "validate.md").read_text()
     excerpt = readme.split("--junit validate.xml fmus/MRDamper.fmu` (exit 1;")[1]
     excerpt = excerpt.split("```xml\n")[1].split("```")[0]
     text = junit.read_text().replace(str(fmu_dir / "MRDamper.fmu"), "fmus/MRDamper.fmu")
