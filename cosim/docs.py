@@ -426,7 +426,8 @@ def add_parser(subparsers) -> None:
         description="Every figure of README.md and docs/*.md is in a generated block made "
                     "from the output of the command named beside it. Without --write: say "
                     "which blocks are stale (exit 1 if any). The blocks that run the FMUs "
-                    "(compare, twins, libcosim) take a few minutes together.")
+                    "(compare, twins, libcosim) take a few minutes together and use the "
+                    "FMUs in --fmus: run mr-cosim build first.")
     p.add_argument("--write", action="store_true", help="rewrite the stale blocks")
     p.add_argument("--block", action="extend", nargs="+", metavar="NAME",
                    help=f"only these blocks ({', '.join(BLOCKS)})")
