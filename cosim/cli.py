@@ -113,10 +113,10 @@ def make_parser() -> argparse.ArgumentParser:
     p.add_argument("fmu", nargs="*", help="FMU name(s) (default: all)")
     p.set_defaults(func=_cmd_variables)
 
-    from cosim import (bench, damper_identification, damper_loops, export, modes, plot_cmd,
-                       run_cmd, sweep, twins, validate)
+    from cosim import (bench, damper_identification, damper_loops, docs, export, modes,
+                       plot_cmd, run_cmd, sweep, twins, validate)
     for module in (run_cmd, plot_cmd, modes, damper_loops, damper_identification, validate,
-                   sweep, bench, export, twins):
+                   sweep, bench, export, twins, docs):
         module.add_parser(sub)
     return parser
 
