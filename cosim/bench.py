@@ -344,7 +344,7 @@ def table(f: dict) -> str:
                   f"{om['fmpy_ssp_wall_s']:.2f} s ({f['speedup_vs_fmpy_ssp']:.1f} x our time)"]
     m = f["memory"]
     lines += [f"- peak memory, {m['duration_s']:g} s simulated at {m['step_s'] * 1e3:g} ms "
-              f"with recording ({m['rows']} rows): {m['peak_rss_mb']:.0f} MB in master.run"]
+              f"with recording ({m['rows']} rows): {m['peak_rss_mb']:.0f} MB in cosim.car.run"]
     if "cli_memory" in f:
         c = f["cli_memory"]
         lines += [f"- the same run as mr-cosim run (road, CSV, summary, figure), the whole "
