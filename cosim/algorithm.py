@@ -46,6 +46,7 @@ from typing import Protocol, Sequence
 
 import numpy as np
 
+from cosim.errors import MrCosimError, UsageError
 from cosim.fmi import STATUS_NAMES, Callbacks
 from cosim.lifecycle import check_signals
 
@@ -54,7 +55,7 @@ log = logging.getLogger("cosim")
 ALGORITHMS = ("gauss-seidel", "jacobi")
 
 
-class CosimError(RuntimeError):
+class CosimError(MrCosimError, RuntimeError):
     """An FMU call failed; the message names the instance, the function, the time and the
     FMU's own log text."""
 
@@ -207,9 +208,9 @@ def check_core(core: str) -> None:
     """ValueError unless ``core`` is one of :data:`CORES` and, for "c", the C loop is
     installed."""
     if core not in CORES:
-        raise ValueError(f"core must be one of {', '.join(CORES)} but was {core!r}")
+        raise UsageError(f"core must be one of {', '.join(CORES)} but was {core!r}")
     if core == "c" and compiled_core() is None:
-        raise ValueError("core 'c': the compiled loop _mrsc_stepcore is not installed (pip "
+        raise UsageError("core 'c': the compiled loop _mrsc_stepcore is not installed (pip "
                          "install . builds it; it needs a C compiler); core 'auto' or "
                          "'python' runs the same loop in Python")
 
@@ -234,12 +235,12 @@ def run_steps(routes: Sequence[Route], values: np.ndarray, n_steps: int, step: f
     """
     check_core(core)
     if algorithm not in STEPPERS:
-        raise ValueError(f"algorithm must be one of {', '.join(ALGORITHMS)} but was "
+        raise UsageError(f"algorithm must be one of {', '.join(ALGORITHMS)} but was "
                          f"{algorithm!r}")
     native = compiled_core() if core != "python" else None
     fit = all(hasattr(r.slave, "fmi_functions") for r in routes)
     if core == "c" and not fit:
-        raise ValueError("core 'c': every slave must offer fmi_functions(), as FmuSlave does")
+        raise UsageError("core 'c': every slave must offer fmi_functions(), as FmuSlave does")
     if inputs is not None and len(inputs.slots):
         values[inputs.slots] = inputs.rows(0, 1)[0]
     loop = _CoreLoop(native, routes, values, algorithm, step, t0) if native and fit \
@@ -387,7 +388,7 @@ class FmuSlave:
         self.path = Path(fmu_path)
         self.md = model_description or read_model_description(str(self.path))
         if self.md.coSimulation is None:
-            raise ValueError(f"{name}: {self.path} is not a co-simulation FMU")
+            raise UsageError(f"{name}: {self.path} is not a co-simulation FMU")
         self.variables = {v.name: v for v in self.md.modelVariables}
         self._own_unzip = unzip_dir is None
         self.unzip = extract(self.path, Path(work_dir) / name, f"{name}: {self.path}",

@@ -60,6 +60,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import List, Optional
 
+from cosim.errors import UsageError
+
 __all__ = ["ArchiveError", "CorruptArchiveError", "Limits", "current_limits", "read_size",
            "check_archive", "extract",
            "DEFAULT_MAX_UNPACKED_BYTES", "DEFAULT_MAX_COMPRESSION_RATIO", "LARGE_ENTRY_BYTES",
@@ -80,7 +82,7 @@ _LOCATOR64 = b"PK\x06\x07"
 _LOCAL = b"PK\x03\x04"
 
 
-class ArchiveError(ValueError):
+class ArchiveError(UsageError):
     """An archive that is refused: ``label`` names the file, ``reason`` says why."""
 
     def __init__(self, label: str, reason: str):
@@ -118,7 +120,7 @@ def read_size(name: str, default: int) -> int:
     unit = match.group(2).lower() if match else ""
     value = float(match.group(1)) * _UNITS[unit] if match and unit in _UNITS else 0.0
     if not 1 <= value < float("inf"):
-        raise ValueError(f"the environment variable {name} must be a size in bytes > 0 "
+        raise UsageError(f"the environment variable {name} must be a size in bytes > 0 "
                          f"(such as 8G, 500M or 4000000000) but was {text!r}")
     return int(value)
 
@@ -132,7 +134,7 @@ def _read_ratio(name: str, default: float) -> float:
     except ValueError:
         value = float("nan")
     if not (value >= 1 and value != float("inf")):
-        raise ValueError(f"the environment variable {name} must be a finite number >= 1 "
+        raise UsageError(f"the environment variable {name} must be a finite number >= 1 "
                          f"(such as 500) but was {text!r}")
     return value
 

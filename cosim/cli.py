@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 from cosim.cli_common import DEFAULT_FMU_DIR, system_path
+from cosim.errors import UsageError
 
 
 def _version() -> str:
@@ -37,7 +38,7 @@ def _cmd_variables(args) -> int:
     names = args.fmu or fmu_names()
     unknown = [n for n in names if n not in fmu_names()]
     if unknown:
-        raise ValueError(f"unknown FMU {unknown[0]!r}; the FMUs are {', '.join(fmu_names())}")
+        raise UsageError(f"unknown FMU {unknown[0]!r}; the FMUs are {', '.join(fmu_names())}")
     for name in names:
         print(f"### {name}\n\n{variable_table(name)}\n")
     return 0
@@ -148,15 +149,9 @@ def main(argv=None) -> int:
 
 
 def _main(argv=None) -> int:
-    from cosim.algorithm import CosimError
-    from cosim.lifecycle import (
-        Interrupted,
-        OutputFolderBusy,
-        deferred_signals,
-        exit_code,
-        os_error_message,
-        pending_signal,
-    )
+    from cosim.errors import MrCosimError
+    from cosim.lifecycle import (Interrupted, deferred_signals, exit_code, os_error_message,
+                                 pending_signal)
     parser = make_parser()
     args = parser.parse_args(argv)
     prog = f"mr-cosim {args.command}"
@@ -174,14 +169,14 @@ def _main(argv=None) -> int:
     except Exception as exc:
         if args.debug:
             raise
-        if isinstance(exc, (ValueError, FileNotFoundError)) and not isinstance(exc, OSError) \
-                or isinstance(exc, FileNotFoundError):
+        if isinstance(exc, (UsageError, FileNotFoundError)):  # bad input, or a path
+            # that does not exist
             print(f"{prog}: error: {exc}", file=sys.stderr)
             return EXIT_USAGE
         if isinstance(exc, OSError):
             print(f"{prog}: error: {os_error_message(exc)}", file=sys.stderr)
             return EXIT_FAILED
-        if isinstance(exc, (CosimError, OutputFolderBusy)):
+        if isinstance(exc, MrCosimError):  # the work failed: an FMU, a busy folder, ...
             print(f"{prog}: error: {exc}", file=sys.stderr)
             return EXIT_FAILED
         print(f"{prog}: internal error: {type(exc).__name__}: {exc} (run it again with "

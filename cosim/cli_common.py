@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from cosim.errors import UsageError
+
 DEFAULT_FMU_DIR = Path("fmus")
 DEFAULT_SYSTEM = DEFAULT_FMU_DIR / "FullVehicle.ssp"
 
@@ -26,7 +28,7 @@ def parse_set(items) -> dict:
     out = {}
     for item in items or ():
         if "=" not in item or "." not in item.split("=", 1)[0]:
-            raise ValueError(f"--set expects component.variable=value but was {item!r}")
+            raise UsageError(f"--set expects component.variable=value but was {item!r}")
         key, value = item.split("=", 1)
         out[key.strip()] = Text(value.strip())
     return out
@@ -36,7 +38,7 @@ def parse_replace(items) -> dict:
     out = {}
     for item in items or ():
         if "=" not in item:
-            raise ValueError(f"--replace expects COMPONENT=PATH.fmu but was {item!r}")
+            raise UsageError(f"--replace expects COMPONENT=PATH.fmu but was {item!r}")
         name, path = item.split("=", 1)
         out[name.strip()] = path.strip()
     return out

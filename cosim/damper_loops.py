@@ -14,6 +14,8 @@ import numpy as np
 
 from damper_fmu import physics
 
+from cosim.errors import UsageError
+
 
 def harmonic_loop(params: physics.DamperParams, current: float, amplitude: float = 0.004,
                   frequency: float = 4.0, samples: int = 2001):
@@ -122,7 +124,7 @@ def _cmd_damper_loops(args) -> int:
     for name, value, unit in (("--amplitude", args.amplitude, "m"),
                               ("--frequency", args.frequency, "Hz")):
         if not (math.isfinite(value) and value > 0):
-            raise ValueError(f"{name} must be a finite number > 0 {unit} but was {value:g}")
+            raise UsageError(f"{name} must be a finite number > 0 {unit} but was {value:g}")
     paths = write_loops(Path(args.out), amplitude=args.amplitude, frequency=args.frequency,
                         format=args.format, dpi=check_dpi(args.dpi))
     print(f"wrote {paths['csv']}\nwrote {paths['figure']}")

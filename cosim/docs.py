@@ -22,6 +22,7 @@ from pathlib import Path
 from typing import Callable, Optional
 
 from cosim.build import FMUS
+from cosim.errors import UsageError
 
 
 def _slave_class(spec):
@@ -371,7 +372,7 @@ def find_blocks(root) -> list:
         for match in MARKER.finditer(path.read_text(encoding="utf-8")):
             name = match.group(1)
             if name not in BLOCKS:
-                raise ValueError(f"{path}: unknown generated block {name!r}; the blocks are "
+                raise UsageError(f"{path}: unknown generated block {name!r}; the blocks are "
                                  f"{', '.join(BLOCKS)}")
             found.append((path, name, match.group(2)))
     return found
@@ -382,7 +383,7 @@ def _selected(root, names=None, runs: bool = True) -> list:
     if names:
         unknown = [n for n in names if n not in BLOCKS]
         if unknown:
-            raise ValueError(f"unknown block {unknown[0]!r}; the blocks are {', '.join(BLOCKS)}")
+            raise UsageError(f"unknown block {unknown[0]!r}; the blocks are {', '.join(BLOCKS)}")
         blocks = [b for b in blocks if b[1] in names]
     return [b for b in blocks if runs or not BLOCKS[b[1]].runs]
 
@@ -445,7 +446,7 @@ def _cmd_docs(args) -> int:
     sources = Sources(root, args.fmus)
     if args.show:
         if args.show not in BLOCKS:
-            raise ValueError(f"unknown block {args.show!r}; the blocks are {', '.join(BLOCKS)}")
+            raise UsageError(f"unknown block {args.show!r}; the blocks are {', '.join(BLOCKS)}")
         print(BLOCKS[args.show].make(sources).strip())
         return 0
     runs = not args.no_runs

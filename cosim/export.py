@@ -76,6 +76,7 @@ from collections import defaultdict
 from pathlib import Path
 from typing import Dict, List, Optional, Sequence, Tuple
 
+from cosim.errors import UsageError
 from cosim.lifecycle import temporary_directory
 
 __all__ = ["DEFAULT_STEP", "DEFAULT_NATIVE_SYSTEM", "export_system", "exchange_order",
@@ -153,7 +154,7 @@ def exchange_order(connections: Sequence, depends: Dict[str, Dict[str, Optional[
                 heapq.heappush(ready, j)
     if len(order) != len(connections):
         stuck = [str(connections[i]) for i, d in enumerate(indegree) if d > 0]
-        raise ValueError("the connections form a loop of direct feed-through, so no order "
+        raise UsageError("the connections form a loop of direct feed-through, so no order "
                          "of a one-at-a-time exchange is Jacobi's: " + ", ".join(stuck))
     return order
 
@@ -273,18 +274,18 @@ def export_system(out, system=None, scenario: Optional[str] = "combined",
     from cosim.system import open_system, parameter_set
 
     if not (isinstance(step, (int, float)) and step > 0):
-        raise ValueError(f"step must be a number > 0 [s] but was {step!r}")
+        raise UsageError(f"step must be a number > 0 [s] but was {step!r}")
     out = Path(out)
     if system is None:
         system = DEFAULT_NATIVE_SYSTEM if native else DEFAULT_SYSTEM
     with open_system(system) as sysd:
         values = parameter_set(sysd, scenario) if scenario is not None else {}
         if any(c.end_element is None for c in sysd.connections):
-            raise ValueError("connections to system output connectors cannot be exported")
+            raise UsageError("connections to system output connectors cannot be exported")
         mds = {c.name: read_model_description(str(c.fmu)) for c in sysd.components}
         python = python_components(mds)
         if native and python:
-            raise ValueError(
+            raise UsageError(
                 f"native export: the component(s) {', '.join(python)} of {system} are Python "
                 f"FMUs (pythonfmu), which need a Python interpreter; export the system of the "
                 f"native twins, {DEFAULT_NATIVE_SYSTEM} (mr-cosim build writes it where a C "
@@ -295,7 +296,7 @@ def export_system(out, system=None, scenario: Optional[str] = "combined",
         for name, path in files.items():
             other = stems.setdefault(path.stem, path)
             if other.read_bytes() != path.read_bytes():
-                raise ValueError(f"two different FMUs are both called {path.stem}.fmu; the "
+                raise UsageError(f"two different FMUs are both called {path.stem}.fmu; the "
                                  "container unpacks each FMU file once under its name")
 
         with temporary_directory("export") as tmp:

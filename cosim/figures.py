@@ -12,6 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
+from cosim.errors import UsageError
+
 FORMATS = ("png", "svg", "pdf")
 DPI = 150
 
@@ -61,7 +63,7 @@ def check_dpi(dpi) -> float:
     if not (isinstance(dpi, (int, float)) and not isinstance(dpi, bool)
             and math.isfinite(dpi) and lo <= dpi <= hi):
         shown = f"{dpi:g}" if isinstance(dpi, (int, float)) else repr(dpi)
-        raise ValueError(f"--dpi must be between {lo} and {hi} but was {shown}")
+        raise UsageError(f"--dpi must be between {lo} and {hi} but was {shown}")
     return float(dpi)
 
 
@@ -79,7 +81,7 @@ def add_figure_options(parser, formats: bool = True) -> None:
 def check_format(format: str) -> str:
     fmt = str(format).lower().lstrip(".")
     if fmt not in FORMATS:
-        raise ValueError(f"format must be one of {', '.join(FORMATS)} but was {format!r}")
+        raise UsageError(f"format must be one of {', '.join(FORMATS)} but was {format!r}")
     return fmt
 
 
@@ -97,7 +99,7 @@ def save(fig, path, format=None, dpi: float = DPI) -> Path:
     """Write ``fig`` to ``path`` (suffix from ``format``, see :func:`output_path`); ``dpi``
     sets the resolution of PNG and of any raster part of SVG and PDF."""
     if not (float(dpi) > 0):
-        raise ValueError(f"dpi must be > 0 but was {dpi!r}")
+        raise UsageError(f"dpi must be > 0 but was {dpi!r}")
     out = output_path(path, format)
     out.parent.mkdir(parents=True, exist_ok=True)
     # no tool version or date in the file: the same figure gives the same bytes

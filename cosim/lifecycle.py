@@ -41,6 +41,8 @@ import time
 from pathlib import Path
 from typing import Iterator, Optional
 
+from cosim.errors import MrCosimError
+
 __all__ = ["Interrupted", "deferred_signals", "pending_signal", "check_signals",
            "exit_code", "temporary_directory", "make_temporary_directory", "remove_stale_folders", "OutputFolder",
            "OutputFolderBusy", "os_error_message", "PREFIX"]
@@ -190,7 +192,7 @@ def temporary_directory(kind: str, dir=None) -> Iterator[Path]:
 
 # ----------------------------------------------------------------------------- output folders
 
-class OutputFolderBusy(RuntimeError):
+class OutputFolderBusy(MrCosimError, RuntimeError):
     """Another process holds the output folder."""
 
 

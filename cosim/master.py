@@ -31,6 +31,7 @@ import numpy as np
 
 from cosim.algorithm import (ALGORITHMS, CosimError, FmuSlave, Route, SystemInputs, check_core,
                              initialise, lagging_inputs, run_steps)
+from cosim.errors import UsageError
 from cosim.lifecycle import (Interrupted, OutputFolder, check_signals, deferred_signals,
                              os_error_message, temporary_directory)
 from cosim.observers import (CsvRecorder, EnvelopeObserver, MemoryRecorder, ProgressObserver,
@@ -73,16 +74,16 @@ class TableInputs:
             columns = {str(k): np.asarray(v, dtype=float) for k, v in dict(table).items()}
             names = list(columns)
         if not names or names[0] != "time":
-            raise ValueError(f"input table: the first column must be 'time' but the columns "
+            raise UsageError(f"input table: the first column must be 'time' but the columns "
                              f"are {names}")
         self.time = columns.pop("time")
         if self.time.ndim != 1 or len(self.time) < 2 or not np.all(np.isfinite(self.time)) \
                 or np.any(np.diff(self.time) <= 0):
-            raise ValueError("input table: time must hold at least two finite, strictly "
+            raise UsageError("input table: time must hold at least two finite, strictly "
                              "increasing values")
         for name, values in columns.items():
             if values.shape != self.time.shape or not np.all(np.isfinite(values)):
-                raise ValueError(f"input table: column {name!r} must hold {len(self.time)} "
+                raise UsageError(f"input table: column {name!r} must hold {len(self.time)} "
                                  "finite values, one per time")
         self.names = tuple(columns)
         self._values = np.column_stack([columns[n] for n in self.names]) if self.names \
@@ -253,7 +254,7 @@ def check_room(n_rows: int, n_columns: int, out_dir=None, interval: float = 0.0)
     if out_dir is None:
         need, limit = n_rows * n_columns * 8, max_memory_bytes()
         if need > limit:
-            raise ValueError(f"the run would keep {what} in memory, {format_bytes(need)}, "
+            raise UsageError(f"the run would keep {what} in memory, {format_bytes(need)}, "
                              f"above the limit of {format_bytes(limit)} (the environment "
                              f"variable {ENV_MAX_MEMORY_BYTES} sets it); {helps}; or give "
                              "an out_dir, so that the rows go to a CSV file as the run goes")
@@ -264,7 +265,7 @@ def check_room(n_rows: int, n_columns: int, out_dir=None, interval: float = 0.0)
     except OSError:
         return  # the folder's own error comes when the CSV is opened
     if need > free:
-        raise ValueError(f"the run would write about {format_bytes(need)} to "
+        raise UsageError(f"the run would write about {format_bytes(need)} to "
                          f"{Path(out_dir) / 'timeseries.csv'} ({what}, about "
                          f"{CSV_BYTES_PER_VALUE} bytes a value) but {out_dir} has "
                          f"{format_bytes(free)} free; {helps}; or free space or choose "
@@ -275,14 +276,14 @@ def _positive(name, value, unit):
     """``value`` as a float if it is a finite number > 0, else ValueError naming it."""
     if not (isinstance(value, (int, float)) and not isinstance(value, bool)
             and math.isfinite(value) and value > 0):
-        raise ValueError(f"{name} must be a finite number > 0 {unit} but was {value}")
+        raise UsageError(f"{name} must be a finite number > 0 {unit} but was {value}")
     return float(value)
 
 
 def _steps(duration: float, step: float, what: str = "duration") -> int:
     n = round(duration / step)
     if n < 1 or abs(n * step - duration) > 1e-9 * max(1.0, duration):
-        raise ValueError(f"{what} must be a whole number of communication steps of {step} s "
+        raise UsageError(f"{what} must be a whole number of communication steps of {step} s "
                          f"but was {duration} s")
     return n
 
@@ -462,15 +463,15 @@ class Execution:
         self.step = _positive("step", step, "s")
         self.duration = _positive("duration", duration, "s")
         if algorithm not in ALGORITHMS:
-            raise ValueError(f"algorithm must be one of {', '.join(ALGORITHMS)} but was "
+            raise UsageError(f"algorithm must be one of {', '.join(ALGORITHMS)} but was "
                              f"{algorithm!r}")
         if extrapolation is None:
             extrapolation = "midpoint" if algorithm == "gauss-seidel" else "none"
         if extrapolation not in EXTRAPOLATIONS:
-            raise ValueError(f"extrapolation must be one of {', '.join(EXTRAPOLATIONS)} but "
+            raise UsageError(f"extrapolation must be one of {', '.join(EXTRAPOLATIONS)} but "
                              f"was {extrapolation!r}")
         if algorithm == "jacobi" and extrapolation != "none":
-            raise ValueError("extrapolation 'midpoint' is for gauss-seidel; jacobi holds the "
+            raise UsageError("extrapolation 'midpoint' is for gauss-seidel; jacobi holds the "
                              "values of t_k (libcosim's algorithm)")
         check_core(core)
         self.algorithm, self.extrapolation, self.core, self.t0 = algorithm, extrapolation, \
@@ -557,7 +558,7 @@ class Execution:
             values_set[_key(key)] = value
         unknown = [n for n in (order or ()) if n not in components]
         if unknown:
-            raise ValueError(f"order names unknown component(s) {unknown}; the system has "
+            raise UsageError(f"order names unknown component(s) {unknown}; the system has "
                              f"{sorted(components)}")
         names_order = list(order or ())
         names_order += [c.name for c in sysd.components if c.name not in names_order]
@@ -579,20 +580,20 @@ class Execution:
         element, connector = _split(name)
         key = (element, connector)
         if element is not None and element not in self.components:
-            raise ValueError(f"{what} {name}: unknown component {element!r}; the system has "
+            raise UsageError(f"{what} {name}: unknown component {element!r}; the system has "
                              f"{sorted(self.components)}")
         if element is None and connector not in self.system.inputs:
-            raise ValueError(f"{what} {name}: the system has no input {connector!r}")
+            raise UsageError(f"{what} {name}: the system has no input {connector!r}")
         if element is not None:
             var = self.variables[element].get(connector)
             if var is None:
-                raise ValueError(f"{what} {name}: {element} has no variable {connector!r}"
+                raise UsageError(f"{what} {name}: {element} has no variable {connector!r}"
                                  + _did_you_mean(name, [f"{element}.{v}" for v in
                                                         self.variables[element]]))
             if var.causality == "input":
                 key = sources[key]  # an input is recorded as the value that drives it
             elif var.causality != "output":
-                raise ValueError(f"{what} {name}: only outputs and inputs can be recorded, "
+                raise UsageError(f"{what} {name}: only outputs and inputs can be recorded, "
                                  f"not a {var.causality}")
         return slot(key)
 
@@ -603,7 +604,7 @@ class Execution:
         if missing:
             given = f"the inputs give {', '.join(inputs.names)}" if inputs is not None else \
                 "no inputs were given"
-            raise ValueError(f"the system has inputs {missing} and nothing feeds them ({given}); "
+            raise UsageError(f"the system has inputs {missing} and nothing feeds them ({given}); "
                              "give inputs=, such as cosim.master.TableInputs")
         if inputs is None:
             return None
@@ -616,7 +617,7 @@ class Execution:
         first, last = inputs.span
         if first > t0 + 1e-12 or last < t_end - 1e-9:
             what = getattr(inputs, "label", "input table")
-            raise ValueError(f"the {what} covers [{first}, {last}] s but the run needs "
+            raise UsageError(f"the {what} covers [{first}, {last}] s but the run needs "
                              f"[{t0}, {t_end}] s")
         cols = np.array(cols, dtype=int)
         step = self.step
@@ -811,7 +812,7 @@ def replace_components(sysd, replace: dict):
     names = {c.name for c in sysd.components}
     unknown = sorted(set(replace) - names)
     if unknown:
-        raise ValueError(f"replace: unknown component(s) {unknown}; the system has "
+        raise UsageError(f"replace: unknown component(s) {unknown}; the system has "
                          f"{sorted(names)}")
     components, parameters_of = [], {}
     for c in sysd.components:
@@ -824,7 +825,7 @@ def replace_components(sysd, replace: dict):
             try:
                 md = read_model_description(str(path))
             except Exception as exc:  # fmpy: KeyError, lxml errors, its ValidationError
-                raise ValueError(f"replace {c.name}: {path} is not a usable FMU: its "
+                raise UsageError(f"replace {c.name}: {path} is not a usable FMU: its "
                                  f"modelDescription.xml cannot be read ({type(exc).__name__}: "
                                  f"{exc})") from None
             parameters_of[c.name] = {v.name for v in md.modelVariables

@@ -38,6 +38,7 @@ from typing import Callable, Optional
 from xml.etree import ElementTree as ET
 
 import fmi_native
+from cosim.errors import MrCosimError
 from cosim.lifecycle import temporary_directory
 from cosim.build import (BUILD_INFO, FMUS, ROAD_FMU, ROAD_TABLE, FmuSpec, _built_hash,
                          _project_version)
@@ -261,7 +262,7 @@ def platform_folder() -> tuple:
     raise RuntimeError(f"native FMUs are not built on {system}")
 
 
-class CompileError(RuntimeError):
+class CompileError(MrCosimError, RuntimeError):
     """The C compiler failed; the message holds its output."""
 
 

@@ -25,6 +25,8 @@ import math
 import re
 from typing import Optional
 
+from cosim.errors import UsageError
+
 __all__ = ["Text", "ParameterError", "check_value", "parse_text", "describe_accepted"]
 
 
@@ -32,7 +34,7 @@ class Text(str):
     """A value given as text (the command line, a file), to be read as the variable's type."""
 
 
-class ParameterError(ValueError):
+class ParameterError(UsageError):
     """A value that the variable does not accept."""
 
 

@@ -30,6 +30,8 @@ import numpy as np
 
 from cosim import figures
 
+from cosim.errors import UsageError
+
 #: What a car's run is drawn with when no SIGNAL is named: the body's heave, pitch and
 #: roll accelerations (the paper's comfort signals), then its heave, pitch and roll.
 BODY_SIGNALS = ("vehicle.a_g", "vehicle.alpha_theta", "vehicle.alpha_phi",
@@ -75,39 +77,39 @@ def _read_csv(path: Path) -> dict:
             first_row = fh.readline()
         head.decode("utf-8")
     except UnicodeDecodeError:
-        raise ValueError(f"{path} is not a CSV file (its first line is not text)") from None
+        raise UsageError(f"{path} is not a CSV file (its first line is not text)") from None
     except OSError as exc:
-        raise ValueError(f"cannot read {path}: {exc.strerror or exc}") from None
+        raise UsageError(f"cannot read {path}: {exc.strerror or exc}") from None
     names = [h.strip().strip('"') for h in head.decode().rstrip("\r\n").split(",")]
     if not head.strip():
-        raise ValueError(f"{path} is empty: a result CSV starts with a header line "
+        raise UsageError(f"{path} is empty: a result CSV starts with a header line "
                          '"time","name",...')
     if names[0] != "time":
-        raise ValueError(f"{path} is not a result CSV: its first column must be 'time' "
+        raise UsageError(f"{path} is not a result CSV: its first column must be 'time' "
                          f"(the FMI cross-check rules) but is {names[0][:40]!r}")
     if not first_row.strip():
-        raise ValueError(f"{path} holds a header but no rows")
+        raise UsageError(f"{path} holds a header but no rows")
     import warnings
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # numpy's "empty input file" warning
             data = read_result_csv(path)
     except IndexError:  # more names than columns: a header that does not fit the rows
-        raise ValueError(f"{path} cannot be read as a result CSV: its header names "
+        raise UsageError(f"{path} cannot be read as a result CSV: its header names "
                          f"{len(names)} columns but its rows hold fewer") from None
     except UnicodeDecodeError:
-        raise ValueError(f"{path} is not a CSV file (it is not text)") from None
+        raise UsageError(f"{path} is not a CSV file (it is not text)") from None
     except ValueError as exc:
         detail = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        raise ValueError(f"{path} cannot be read as a result CSV of {len(names)} numeric "
+        raise UsageError(f"{path} cannot be read as a result CSV of {len(names)} numeric "
                          f"columns: {detail}") from None
     t = data.get("time")
     if t is None or len(t) == 0:
-        raise ValueError(f"{path} holds a header but no rows")
+        raise UsageError(f"{path} holds a header but no rows")
     back = np.flatnonzero(np.diff(t) < 0)
     if len(back):
         i = int(back[0])
-        raise ValueError(f"{path}: time must not decrease but goes from {t[i]:g} to "
+        raise UsageError(f"{path}: time must not decrease but goes from {t[i]:g} to "
                          f"{t[i + 1]:g} s at data row {i + 2}")
     return data
 
@@ -116,11 +118,11 @@ def _read_summary(path: Path) -> dict:
     try:
         doc = json.loads(path.read_text())
     except OSError as exc:
-        raise ValueError(f"cannot read {path}: {exc.strerror or exc}") from None
+        raise UsageError(f"cannot read {path}: {exc.strerror or exc}") from None
     except (ValueError, UnicodeDecodeError) as exc:
-        raise ValueError(f"{path} is not valid JSON ({exc})") from None
+        raise UsageError(f"{path} is not valid JSON ({exc})") from None
     if not isinstance(doc, dict):
-        raise ValueError(f"{path} is not a run's summary (a JSON object)")
+        raise UsageError(f"{path} is not a run's summary (a JSON object)")
     return doc
 
 
@@ -134,7 +136,7 @@ def read_result(source) -> Result:
         name = settings.get("scenario") or "run"
         data = source.data()
         if not data or "time" not in data or not len(data["time"]):
-            raise ValueError(f"RunResult {name!r} holds no recorded rows")
+            raise UsageError(f"RunResult {name!r} holds no recorded rows")
         folder = Path(source.csv_path).parent if getattr(source, "csv_path", None) else None
         return Result(f"RunResult {name!r}", name, data, dict(source.units or {}), settings,
                       folder)
@@ -168,7 +170,7 @@ def _check_time(name: str, value) -> Optional[float]:
     if value is None:
         return None
     if not (isinstance(value, (int, float)) and math.isfinite(value)):
-        raise ValueError(f"{name} must be a finite time [s] but was {value!r}")
+        raise UsageError(f"{name} must be a finite time [s] but was {value!r}")
     return float(value)
 
 
@@ -177,7 +179,7 @@ def window(results, start=None, stop=None) -> tuple:
     every result inside; ``None`` for an open end."""
     start, stop = _check_time("--from", start), _check_time("--to", stop)
     if start is not None and stop is not None and not start < stop:
-        raise ValueError(f"the time window from {start:g} to {stop:g} s is "
+        raise UsageError(f"the time window from {start:g} to {stop:g} s is "
                          f"{'empty' if start == stop else 'inverted'}: its start (--from) "
                          "must be before its end (--to)")
     for r in results:
@@ -186,7 +188,7 @@ def window(results, start=None, stop=None) -> tuple:
         if n < 2:
             ask = (f"from {start:g} s" if start is not None else "from the start") + \
                 (f" to {stop:g} s" if stop is not None else " to the end")
-            raise ValueError(f"the window {ask} holds {n} sample{'s' if n != 1 else ''} of "
+            raise UsageError(f"the window {ask} holds {n} sample{'s' if n != 1 else ''} of "
                              f"{r.source}, whose time runs from {t[0]:g} to {t[-1]:g} s; "
                              "a plot needs at least 2")
     return start, stop
@@ -215,7 +217,7 @@ def choose_signals(results, signals=None) -> list:
                     not_a_path = (" (nor is it a file or folder: a RESULT must exist)"
                                   if path_like else "")
                     hint = _did_you_mean(name, r.columns) or "."
-                    raise ValueError(f"{r.source} has no signal {name!r}{not_a_path}"
+                    raise UsageError(f"{r.source} has no signal {name!r}{not_a_path}"
                                      f"{hint} It has: "
                                      f"{', '.join(r.columns) or 'no signal columns'}")
             if name not in out:
@@ -226,9 +228,9 @@ def choose_signals(results, signals=None) -> list:
     if body:
         return body
     if not shared and len(results) == 1:
-        raise ValueError(f"{results[0].source} holds no signal, only 'time'")
+        raise UsageError(f"{results[0].source} holds no signal, only 'time'")
     if not shared:
-        raise ValueError("the RESULTs share no signal: " + "; ".join(
+        raise UsageError("the RESULTs share no signal: " + "; ".join(
             f"{r.source} has {', '.join(r.columns[:8]) or 'none'}" for r in results))
     return shared[:DEFAULT_COLUMNS]
 
@@ -363,7 +365,7 @@ def out_format(out) -> str:
     suffix = Path(out).suffix.lower().lstrip(".")
     if suffix not in figures.FORMATS:
         allowed = ", ".join("." + f for f in figures.FORMATS)
-        raise ValueError(f"--out must end in {allowed} (the format comes from it) but was "
+        raise UsageError(f"--out must end in {allowed} (the format comes from it) but was "
                          f"{str(out)!r}")
     return suffix
 
@@ -385,7 +387,7 @@ def plot(results, signals=None, start=None, stop=None, out=None, dpi: float = fi
         results = [results]
     read = [r if isinstance(r, Result) else read_result(r) for r in results]
     if not read:
-        raise ValueError("plot needs at least one RESULT")
+        raise UsageError("plot needs at least one RESULT")
     fmt = out_format(out) if out is not None else None
     fig = figure(read, signals, start, stop, dpi)
     if out is None:
@@ -400,7 +402,7 @@ def split_arguments(args) -> tuple:
     not, all are SIGNALs."""
     args = list(args)
     if not args:
-        raise ValueError("give a RESULT: a run folder or a CSV file")
+        raise UsageError("give a RESULT: a run folder or a CSV file")
     n = 1
     while n < len(args) and Path(args[n]).exists():
         n += 1

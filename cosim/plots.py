@@ -6,6 +6,8 @@ from pathlib import Path
 
 import numpy as np
 
+from cosim.errors import UsageError
+
 PANELS = (
     ("body heave acceleration [m/s^2]", ["vehicle.a_g"]),
     ("pitch / roll acceleration [rad/s^2]", ["vehicle.alpha_theta", "vehicle.alpha_phi"]),
@@ -27,7 +29,7 @@ def plot_run(data: dict, path: Path, title: str = "", dpi: float = 150) -> Path:
     panels = [(label, [n for n in names if n in data]) for label, names in PANELS]
     panels = [p for p in panels if p[1]]
     if not panels:
-        raise ValueError("plot_run: the data hold none of the signals it draws "
+        raise UsageError("plot_run: the data hold none of the signals it draws "
                          f"({', '.join(n for _, names in PANELS for n in names)})")
     fig = Figure(figsize=(10, 1.9 * len(panels)))
     axes = fig.subplots(len(panels), 1, sharex=True, squeeze=False)[:, 0]

@@ -92,6 +92,7 @@ from scipy.optimize import brentq
 from controller_fmu import control_laws as laws
 from controller_fmu import observer as obs
 from cosim.car import COMPONENTS, CORNERS, DAMPERS, DEFAULT_RECORD
+from cosim.errors import UsageError
 from cosim.metrics import METRICS, metrics_from_series
 from cosim.road import RoadProfile
 from damper_fmu import physics as damper
@@ -214,7 +215,7 @@ def _key(key) -> Tuple[str, str]:
     if isinstance(key, str) and "." in key:
         element, variable = key.split(".", 1)
         return element, variable
-    raise ValueError(f"parameter key must be (component, variable) or 'component.variable' "
+    raise UsageError(f"parameter key must be (component, variable) or 'component.variable' "
                      f"but was {key!r}")
 
 
@@ -223,12 +224,12 @@ def _boolean(name: str, value) -> bool:
         return bool(value)
     if isinstance(value, numbers.Integral) and value in (0, 1):
         return bool(value)
-    raise ValueError(f"{name} must be a Boolean (True/False) but was {value!r}")
+    raise UsageError(f"{name} must be a Boolean (True/False) but was {value!r}")
 
 
 def _real(name: str, value) -> float:
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
-        raise ValueError(f"{name} must be a real number but was {value!r}")
+        raise UsageError(f"{name} must be a real number but was {value!r}")
     return float(value)
 
 
@@ -270,26 +271,26 @@ def resolve_parameters(scenario, parameters: Optional[Mapping] = None,
     elif isinstance(scenario, Mapping):
         base = scenario
     else:
-        raise ValueError(f"scenario must be a scenario name, a dict {{(component, variable): "
+        raise UsageError(f"scenario must be a scenario name, a dict {{(component, variable): "
                          f"value}} or None but was {scenario!r}")
     values: Dict[Tuple[str, str], object] = {}
     for source in (base, parameters or {}):
         if not isinstance(source, Mapping):
-            raise ValueError(f"parameters must be a dict {{(component, variable): value}} but "
+            raise UsageError(f"parameters must be a dict {{(component, variable): value}} but "
                              f"was {source!r}")
         for key, value in source.items():
             values[_key(key)] = value
     if sample_period is not None:
         given = values.get(("controller", "sample_period"))
         if given is not None and given != sample_period:
-            raise ValueError(f"sample_period = {sample_period!r} s disagrees with the parameter "
+            raise UsageError(f"sample_period = {sample_period!r} s disagrees with the parameter "
                              f"controller.sample_period = {given!r} s")
         values[("controller", "sample_period")] = sample_period
 
     unknown = [f"{e}.{v}" for (e, v) in values
                if e not in KNOWN_VARIABLES or v not in KNOWN_VARIABLES[e]]
     if unknown:
-        raise ValueError(
+        raise UsageError(
             f"unknown parameter(s) {', '.join(unknown)}; components are "
             f"{', '.join(COMPONENTS)} with the variables of VehicleParams, DamperParams "
             "(+ passive) and ControllerParams/ObserverParams (+ use_observer)")
@@ -312,7 +313,7 @@ def resolve_parameters(scenario, parameters: Optional[Mapping] = None,
         try:
             return cls(**kwargs)
         except (TypeError, ValueError) as exc:
-            raise ValueError(f"{component}: {exc}") from None
+            raise UsageError(f"{component}: {exc}") from None
 
     vehicle_params = build("vehicle", vehicle.VehicleParams, of("vehicle"))
     dampers, passive = [], []
@@ -779,7 +780,7 @@ class _Road:
 def _positive(name: str, value, unit: str) -> float:
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real) \
             or not math.isfinite(value) or not value > 0:
-        raise ValueError(f"{name} must be a finite number > 0{' ' + unit if unit else ''} but "
+        raise UsageError(f"{name} must be a finite number > 0{' ' + unit if unit else ''} but "
                          f"was {value!r}")
     return float(value)
 
@@ -847,24 +848,24 @@ def simulate_reference(scenario, road: Optional[RoadProfile], duration: float,
     rtol = _positive("rtol", rtol, "")
     atol = _positive("atol", atol, "")
     if method not in ("RK45", "DOP853", "RK23"):
-        raise ValueError(f"method must be 'RK45', 'DOP853' or 'RK23' but was {method!r}")
+        raise UsageError(f"method must be 'RK45', 'DOP853' or 'RK23' but was {method!r}")
     setup = resolve_parameters(scenario, parameters, sample_period, system)
     period = setup.sample_period
     n_samples = round(duration / period)
     if n_samples < 1 or abs(n_samples * period - duration) > 1e-9 * max(1.0, duration):
-        raise ValueError(f"duration must be a whole number of sample periods of {period} s but "
+        raise UsageError(f"duration must be a whole number of sample periods of {period} s but "
                          f"was {duration} s")
     if road is not None:
         if not isinstance(road, RoadProfile):
-            raise ValueError(f"road must be a cosim.road.RoadProfile or None but was a "
+            raise UsageError(f"road must be a cosim.road.RoadProfile or None but was a "
                              f"{type(road).__name__}")
         if road.time[-1] < duration - 1e-9 * max(1.0, duration):
-            raise ValueError(f"the road covers [{road.time[0]}, {road.time[-1]}] s but the run "
+            raise UsageError(f"the road covers [{road.time[0]}, {road.time[-1]}] s but the run "
                              f"needs [0, {duration}] s")
     record = tuple(DEFAULT_RECORD if record is None else record)
     unknown = [r for r in record if r not in RECORDABLE]
     if unknown:
-        raise ValueError(f"cannot record {', '.join(map(repr, unknown))}; the reference records "
+        raise UsageError(f"cannot record {', '.join(map(repr, unknown))}; the reference records "
                          "road_<c>, vehicle.<plant output>, damper_<c>.F, damper_<c>.I_eff, "
                          "controller.I_cmd_<c>, I_vertical_<c>, I_attitude_<c>, "
                          "defl_rate_used_<c>, theta_used, phi_used, reference.stuck_<c>")

@@ -31,6 +31,7 @@ from typing import Mapping, Optional, Union
 import numpy as np
 
 from cosim.car import CORNERS, TRACK_COLUMNS
+from cosim.errors import UsageError
 
 __all__ = [
     "CORNERS",
@@ -91,10 +92,10 @@ PathLike = Union[str, os.PathLike]
 def _real(name: str, value, unit: str) -> float:
     """Return `value` as a finite float or raise a ValueError naming it."""
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise ValueError(f"{name} must be a real number [{unit}] but was {value!r}")
+        raise UsageError(f"{name} must be a real number [{unit}] but was {value!r}")
     value = float(value)
     if not math.isfinite(value):
-        raise ValueError(f"{name} must be a finite number [{unit}] but was {value!r}")
+        raise UsageError(f"{name} must be a finite number [{unit}] but was {value!r}")
     return value
 
 
@@ -102,7 +103,7 @@ def _positive(name: str, value, unit: str) -> float:
     """Return `value` as a finite float > 0 or raise a ValueError naming it."""
     value = _real(name, value, unit)
     if not value > 0.0:
-        raise ValueError(f"{name} must be > 0 {unit} but was {value!r}")
+        raise UsageError(f"{name} must be > 0 {unit} but was {value!r}")
     return value
 
 
@@ -110,7 +111,7 @@ def _road_class(road_class) -> str:
     """Return the upper-case ISO 8608 class letter or raise a ValueError."""
     if isinstance(road_class, str) and road_class.upper() in ISO8608_G0:
         return road_class.upper()
-    raise ValueError(
+    raise UsageError(
         "road_class must be one of the ISO 8608 classes 'A'..'H' "
         f"({', '.join(ISO8608_G0)}) but was {road_class!r}"
     )
@@ -118,7 +119,7 @@ def _road_class(road_class) -> str:
 
 def _seed(seed) -> int:
     if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or seed < 0:
-        raise ValueError(f"seed must be an integer >= 0 but was {seed!r}")
+        raise UsageError(f"seed must be an integer >= 0 but was {seed!r}")
     return int(seed)
 
 
@@ -126,7 +127,7 @@ def _frequencies(name: str, values, unit: str) -> np.ndarray:
     arr = np.asarray(values, dtype=float)
     if not np.all(np.isfinite(arr)) or np.any(arr <= 0.0):
         bad = float(arr[~(np.isfinite(arr) & (arr > 0.0))].ravel()[0])
-        raise ValueError(f"{name} must be finite and > 0 {unit} but contained {bad!r}")
+        raise UsageError(f"{name} must be finite and > 0 {unit} but contained {bad!r}")
     return arr
 
 
@@ -210,7 +211,7 @@ def road_model_psd(f, road_class: str = "D", speed: float = 40.0 / 3.6, n1: floa
     n1 = _positive("n1", n1, "cycle/m")
     f_arr = np.asarray(f, dtype=float)
     if not np.all(np.isfinite(f_arr)) or np.any(f_arr < 0.0):
-        raise ValueError("f must be finite and >= 0 Hz")
+        raise UsageError("f must be finite and >= 0 Hz")
     return _as_output(ISO8608_N0**2 * g0 * v / (f_arr**2 + (n1 * v) ** 2), f)
 
 
@@ -310,7 +311,7 @@ def road_model_track(
         q[0..n_steps], q[0] = 0.
     """
     if isinstance(n_steps, bool) or not isinstance(n_steps, numbers.Integral) or n_steps < 1:
-        raise ValueError(f"n_steps must be an integer >= 1 but was {n_steps!r}")
+        raise UsageError(f"n_steps must be an integer >= 1 but was {n_steps!r}")
     dt = _positive("dt", dt, "s")
     v = _positive("speed", speed, "m/s")
     n1 = _positive("n1", n1, "cycle/m")
@@ -418,7 +419,7 @@ def generate_road(
     wheelbase = _positive("wheelbase", wheelbase, "m")
     n1 = _positive("n1", n1, "cycle/m")
     if mode not in ("delayed", "independent"):
-        raise ValueError(f"mode must be 'delayed' or 'independent' but was {mode!r}")
+        raise UsageError(f"mode must be 'delayed' or 'independent' but was {mode!r}")
 
     v = speed_kmh / _KMH_PER_MPS  # [m/s]
     n_steps = max(1, int(math.ceil(duration / dt - 1e-9)))
@@ -489,29 +490,29 @@ class RoadProfile:
         time = np.array(self.time, dtype=float, copy=True)
         tracks = np.array(self.tracks, dtype=float, copy=True)
         if time.ndim != 1:
-            raise ValueError(f"RoadProfile.time must be 1-D but has shape {time.shape}")
+            raise UsageError(f"RoadProfile.time must be 1-D but has shape {time.shape}")
         if time.size < 2:
-            raise ValueError(f"RoadProfile.time must have at least 2 samples but has {time.size}")
+            raise UsageError(f"RoadProfile.time must have at least 2 samples but has {time.size}")
         if not np.all(np.isfinite(time)):
             k = int(np.flatnonzero(~np.isfinite(time))[0])
-            raise ValueError(f"RoadProfile.time must be finite but time[{k}] = {float(time[k])!r}")
+            raise UsageError(f"RoadProfile.time must be finite but time[{k}] = {float(time[k])!r}")
         if time[0] != 0.0:
-            raise ValueError(f"RoadProfile.time must start at 0 s but starts at {float(time[0])!r} s")
+            raise UsageError(f"RoadProfile.time must start at 0 s but starts at {float(time[0])!r} s")
         steps = np.diff(time)
         if np.any(steps <= 0.0):
             k = int(np.flatnonzero(steps <= 0.0)[0]) + 1
-            raise ValueError(
+            raise UsageError(
                 "RoadProfile.time must be strictly increasing but "
                 f"time[{k}] = {float(time[k])!r} s <= time[{k - 1}] = {float(time[k - 1])!r} s"
             )
         if tracks.shape != (time.size, 4):
-            raise ValueError(
+            raise UsageError(
                 f"RoadProfile.tracks must have shape ({time.size}, 4) (len(time) x FL, FR, RL, RR) "
                 f"but has shape {tracks.shape}"
             )
         if not np.all(np.isfinite(tracks)):
             k, j = (int(i) for i in np.argwhere(~np.isfinite(tracks))[0])
-            raise ValueError(
+            raise UsageError(
                 f"RoadProfile.tracks must be finite but tracks[{k}, {j}] ({CORNERS[j]} at "
                 f"t = {float(time[k])!r} s) = {float(tracks[k, j])!r}"
             )
@@ -526,9 +527,9 @@ class RoadProfile:
         if self.seed is not None:
             object.__setattr__(self, "seed", _seed(self.seed))
         if self.mode not in _MODES:
-            raise ValueError(f"RoadProfile.mode must be one of {_MODES} but was {self.mode!r}")
+            raise UsageError(f"RoadProfile.mode must be one of {_MODES} but was {self.mode!r}")
         if not isinstance(self.source, str) or "\n" in self.source or "\r" in self.source:
-            raise ValueError(f"RoadProfile.source must be a one-line string but was {self.source!r}")
+            raise UsageError(f"RoadProfile.source must be a one-line string but was {self.source!r}")
 
     @property
     def duration(self) -> float:
@@ -560,7 +561,7 @@ class RoadProfile:
             first = float(t_arr[bad].ravel()[0]) if t_arr.ndim else float(t_arr)
             count = int(np.count_nonzero(bad))
             more = f" ({count} times out of range)" if count > 1 else ""
-            raise ValueError(
+            raise UsageError(
                 f"time {first!r} s is outside the road profile's range [{t0!r}, {t1!r}] s{more}"
             )
         flat = t_arr.ravel()

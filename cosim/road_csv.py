@@ -13,6 +13,7 @@ from typing import Optional
 import numpy as np
 
 from cosim.car import TRACK_COLUMNS
+from cosim.errors import UsageError
 from cosim.road import (_KMH_PER_MPS, DEFAULT_WHEELBASE, SIDE_COLUMNS, PathLike, RoadProfile,
                         _delayed, _positive)
 
@@ -33,7 +34,7 @@ def _meta_value(key: str, text: str, where: str):
         if key == "seed":
             return int(text)
     except ValueError:
-        raise ValueError(f"{where}: metadata '{key}' has an unreadable value {text!r}") from None
+        raise UsageError(f"{where}: metadata '{key}' has an unreadable value {text!r}") from None
     return text
 
 
@@ -85,34 +86,34 @@ def read_road_csv(
     meta, header, header_line = _read_head(path, name)
 
     if header is None:
-        raise ValueError(f"road CSV file {name} is empty (no header line); expected {_ACCEPTED}")
+        raise UsageError(f"road CSV file {name} is empty (no header line); expected {_ACCEPTED}")
     if all(_is_number(c) for c in header):
-        raise ValueError(
+        raise UsageError(
             f"{name}, line {header_line}: header line required but found numbers {header}; "
             f"expected {_ACCEPTED}"
         )
     columns = {}
     for j, col in enumerate(header):
         if col in columns:
-            raise ValueError(f"{name}, line {header_line}: column '{col}' appears twice")
+            raise UsageError(f"{name}, line {header_line}: column '{col}' appears twice")
         columns[col] = j
     known = {"time", "distance", *TRACK_COLUMNS, *SIDE_COLUMNS}
     unknown = [c for c in header if c not in known]
     if unknown:
-        raise ValueError(
+        raise UsageError(
             f"{name}, line {header_line}: unknown column(s) {unknown}; expected {_ACCEPTED}"
         )
     abscissas = [c for c in ("time", "distance") if c in columns]
     if len(abscissas) != 1:
         problem = "both 'time' and 'distance'" if abscissas else "no 'time' or 'distance' column"
-        raise ValueError(f"{name}, line {header_line}: {problem}; expected {_ACCEPTED}")
+        raise UsageError(f"{name}, line {header_line}: {problem}; expected {_ACCEPTED}")
     has_four = any(c in columns for c in TRACK_COLUMNS)
     has_two = any(c in columns for c in SIDE_COLUMNS)
     wanted = TRACK_COLUMNS if has_four and not has_two else SIDE_COLUMNS
     missing = [c for c in wanted if c not in columns]
     if (has_four and has_two) or not (has_four or has_two) or missing:
         detail = f"missing {missing}" if (has_four != has_two) else "mixed or no track columns"
-        raise ValueError(
+        raise UsageError(
             f"{name}, line {header_line}: track columns {detail} (found {header}); "
             f"expected {_ACCEPTED}"
         )
@@ -120,14 +121,14 @@ def read_road_csv(
 
     values = _read_values(path, name, header, header_line)
     if len(values) < 2:
-        raise ValueError(f"road CSV file {name} has {len(values)} data row(s) but needs at "
+        raise UsageError(f"road CSV file {name} has {len(values)} data row(s) but needs at "
                          "least 2")
     bad = ~np.isfinite(values)
     if bad.any():
         r, j = (int(i) for i in np.argwhere(bad)[0])
         lineno, line = _row(path, header_line, r)
         cell = [c.strip() for c in next(csv.reader([line]))][j]
-        raise ValueError(
+        raise UsageError(
             f"{name}, line {lineno}, column '{header[j]}': value {cell!r} is not finite"
         )
 
@@ -135,7 +136,7 @@ def read_road_csv(
     steps = np.diff(x)
     if np.any(steps <= 0.0):
         r = int(np.flatnonzero(steps <= 0.0)[0]) + 1
-        raise ValueError(
+        raise UsageError(
             f"{name}, line {_line_of_row(path, header_line, r)}, column '{abscissa}': "
             f"{abscissa} must increase strictly but {float(x[r])!r} follows {float(x[r - 1])!r}"
         )
@@ -144,7 +145,7 @@ def read_road_csv(
         ("two tracks road_left, road_right", wanted == SIDE_COLUMNS),
     ) if cond]
     if needs_speed and speed_kmh is None:
-        raise ValueError(
+        raise UsageError(
             f"road CSV file {name} has {' and '.join(needs_speed)}: speed_kmh [km/h] is required "
             "but was not given"
         )
@@ -155,7 +156,7 @@ def read_road_csv(
 
     if abscissa == "time":
         if x[0] != 0.0:
-            raise ValueError(
+            raise UsageError(
                 f"{name}, line {_line_of_row(path, header_line, 0)}, column 'time': time must "
                 f"start at 0 s but starts at {float(x[0])!r} s"
             )
@@ -181,16 +182,16 @@ def read_road_csv(
             seed=meta.get("seed"), mode=mode, source=source,
         )
     except ValueError as exc:
-        raise ValueError(f"road CSV file {name}: {exc}") from None
+        raise UsageError(f"road CSV file {name}: {exc}") from None
 
 
 def _open_text(path: Path, name: str):
     try:
         return path.open(encoding="utf-8-sig", newline="")
     except FileNotFoundError:
-        raise ValueError(f"road CSV file {name} does not exist") from None
+        raise UsageError(f"road CSV file {name} does not exist") from None
     except OSError as exc:
-        raise ValueError(f"road CSV file {name} cannot be read: {exc}") from None
+        raise UsageError(f"road CSV file {name} cannot be read: {exc}") from None
 
 
 def _data_lines(fh, header_line: int):
@@ -222,7 +223,7 @@ def _read_head(path: Path, name: str):
                 header, header_line = [c.strip() for c in next(csv.reader([line]))], lineno
                 break
     except UnicodeDecodeError as exc:
-        raise ValueError(f"road CSV file {name} cannot be read: {exc}") from None
+        raise UsageError(f"road CSV file {name} cannot be read: {exc}") from None
     return meta, header, header_line
 
 
@@ -245,17 +246,17 @@ def _read_values(path: Path, name: str, header, header_line: int) -> np.ndarray:
             for lineno, line in _data_lines(fh, header_line):
                 fields = [c.strip() for c in next(csv.reader([line]))]
                 if len(fields) != len(header):
-                    raise ValueError(f"{name}, line {lineno}: {len(fields)} fields but the "
+                    raise UsageError(f"{name}, line {lineno}: {len(fields)} fields but the "
                                      f"header has {len(header)}")
                 for j, cell in enumerate(fields):
                     try:
                         float(cell)
                     except ValueError:
-                        raise ValueError(f"{name}, line {lineno}, column '{header[j]}': "
+                        raise UsageError(f"{name}, line {lineno}, column '{header[j]}': "
                                          f"non-numeric value {cell!r}") from None
     except UnicodeDecodeError as exc:
-        raise ValueError(f"road CSV file {name} cannot be read: {exc}") from None
-    raise ValueError(f"road CSV file {name}: the rows cannot be read as numbers")  # quotes
+        raise UsageError(f"road CSV file {name} cannot be read: {exc}") from None
+    raise UsageError(f"road CSV file {name}: the rows cannot be read as numbers")  # quotes
 
 
 def _row(path: Path, header_line: int, row: int):

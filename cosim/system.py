@@ -36,6 +36,7 @@ from typing import Dict, Iterable, Iterator, List, Mapping, Optional, Tuple, Uni
 from urllib.parse import unquote, urlparse
 
 from cosim.archive import ArchiveError, CorruptArchiveError, check_archive, extract
+from cosim.errors import UsageError
 
 __all__ = [
     "SSD_FILE_NAME",
@@ -174,7 +175,7 @@ class Problem:
         return f"{_dotted(self.element, self.connector)}: {self.message}"
 
 
-class SystemDescriptionError(ValueError):
+class SystemDescriptionError(UsageError):
     """A system description that cannot be used; ``problems`` lists every reason.
 
     The message names the file and gives one problem per line.

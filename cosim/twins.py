@@ -21,6 +21,7 @@ from typing import Dict, Optional
 
 import numpy as np
 
+from cosim.errors import UsageError
 from cosim.ssp import CONTROLLER_SIGNALS, CORNERS
 
 NAMES = ("VehiclePlant", "MRDamper", "SuspensionController", "RoadPlayback")
@@ -62,7 +63,7 @@ def inputs_of(name: str, data: dict) -> tuple:
         return {s: data[f"vehicle.{s}"] for s in CONTROLLER_SIGNALS}, {"strategy": 2}
     if name == "RoadPlayback":
         return {}, {}
-    raise ValueError(f"unknown FMU {name!r}; the FMUs are {', '.join(NAMES)}")
+    raise UsageError(f"unknown FMU {name!r}; the FMUs are {', '.join(NAMES)}")
 
 
 def open_loop(fmu: Path, inputs: Dict[str, np.ndarray], parameters: dict, n_steps: int,
@@ -228,7 +229,7 @@ def _cmd_twins(args) -> int:
         raise FileNotFoundError(f"{missing[0]} is missing: run mr-cosim build first (it "
                                 "needs a C compiler for the native twins)")
     if args.seeds < 1:
-        raise ValueError(f"--seeds must be >= 1 but was {args.seeds}")
+        raise UsageError(f"--seeds must be >= 1 but was {args.seeds}")
     ol = open_loop_evidence(fmu_dir, duration=args.duration)
     passive = passive_evidence(fmu_dir, duration=args.duration)
     controlled = controlled_evidence(fmu_dir, seeds=args.seeds, duration=args.duration)
