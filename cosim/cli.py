@@ -84,33 +84,50 @@ def make_parser() -> argparse.ArgumentParser:
                         help="show the traceback of an error (for a bug report)")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
-    p = sub.add_parser("build", help="build the FMUs into fmus/ (only what changed)")
+    p = sub.add_parser("build", help="build the FMUs into fmus/ (only what changed)",
+                       description="Build the four FMUs with pythonfmu, the SSP systems "
+                                   "FullVehicle.ssp and FullVehicleRoad.ssp, and, with a C "
+                                   "compiler, the native twins into fmus/native/ and their "
+                                   "systems; only what changed since the last build.")
     p.add_argument("--out", default=str(DEFAULT_FMU_DIR), help="output folder (default: fmus)")
     p.add_argument("--force", action="store_true", help="rebuild even if up to date")
     p.set_defaults(func=_cmd_build)
 
     p = sub.add_parser("compare", help="the paper's evaluation: passive, skyhook and combined "
-                                       "on the same roads, beside the paper's numbers")
-    p.add_argument("--system", default=str(DEFAULT_FMU_DIR / "FullVehicle.ssp"))
+                                       "on the same roads, beside the paper's numbers",
+                       description="Run passive, skyhook and combined on the same ISO 8608 "
+                                   "roads (one per seed) and write the report beside the "
+                                   "paper's numbers: statistics over the seeds, the paper's "
+                                   "figures redrawn, report.md and compare.json.")
+    p.add_argument("--system", default=str(DEFAULT_FMU_DIR / "FullVehicle.ssp"),
+                   help="SSP file (default: fmus/FullVehicle.ssp)")
     p.add_argument("--seeds", type=int, default=5, help="road realisations (default 5)")
     p.add_argument("--duration", type=float, default=20.0, help="per run [s] (default 20)")
     p.add_argument("--step", type=float, default=0.001, help="communication step [s]")
-    p.add_argument("--road-class", default="D")
-    p.add_argument("--speed-kmh", type=float, default=40.0)
-    p.add_argument("--road-mode", default="delayed", choices=("delayed", "independent"))
+    p.add_argument("--road-class", default="D", help="ISO 8608 class A..H (default: D)")
+    p.add_argument("--speed-kmh", type=float, default=40.0,
+                   help="vehicle speed (default: 40)")
+    p.add_argument("--road-mode", default="delayed", choices=("delayed", "independent"),
+                   help="rear wheels on the front tracks delayed (default), or four "
+                        "independent tracks")
     p.add_argument("--out", default="results/compare", help="report folder "
                                                            "(default results/compare)")
     p.add_argument("--json", action="store_true", help="print the comparison as JSON")
     p.add_argument("--evidence", action="store_true",
                    help="also run the variants that explain the differences from the paper")
-    p.add_argument("--evidence-seeds", type=int, default=3)
+    p.add_argument("--evidence-seeds", type=int, default=3,
+                   help="road seeds of each evidence variant (default 3)")
     p.add_argument("--convergence", action="store_true",
                    help="also show the co-simulation error against the communication step "
                         "(monolithic reference)")
-    p.add_argument("--convergence-duration", type=float, default=5.0)
+    p.add_argument("--convergence-duration", type=float, default=5.0,
+                   help="simulated time of each convergence run [s] (default 5)")
     p.set_defaults(func=_cmd_compare)
 
-    p = sub.add_parser("variables", help="the FMUs' variable tables in Markdown")
+    p = sub.add_parser("variables", help="the FMUs' variable tables in Markdown",
+                       description="The variables of each FMU (name, causality, unit, start, "
+                                   "range, description) as Markdown tables, generated from "
+                                   "the slaves' variable tables.")
     p.add_argument("fmu", nargs="*", help="FMU name(s) (default: all)")
     p.set_defaults(func=_cmd_variables)
 

@@ -34,7 +34,9 @@ def add_parser(sub) -> None:
     p.add_argument("--duration", type=float, default=20.0, help="simulated time [s] (default 20)")
     p.add_argument("--step", type=float, default=0.001, help="communication step [s] "
                                                              "(default 0.001)")
-    p.add_argument("--algorithm", default="gauss-seidel", choices=("gauss-seidel", "jacobi"))
+    p.add_argument("--algorithm", default="gauss-seidel", choices=("gauss-seidel", "jacobi"),
+                   help="co-simulation algorithm: the FMUs one after the other on the newest "
+                        "values (default), or all from the values of t_k (libcosim's)")
     p.add_argument("--extrapolation", default=None, choices=("midpoint", "none"),
                    help="gauss-seidel: extrapolate the inputs that lag a step (the damper "
                         "forces) to the step's midpoint (default midpoint; jacobi: none)")
