@@ -12,7 +12,8 @@ Every figure is measured when the command runs; nothing is stored. The full syst
   of the loop;
 - the peak memory of a one-hour simulated run with recording on (in a child process);
 - the cost of loading and instantiating the FMUs, separately from stepping;
-- the sweep throughput in runs per minute on one and on two Dask workers;
+- the sweep throughput in runs per minute on one and on two Dask workers (`throughput`:
+  the batch runner of ``mr-cosim sweep``, `cosim.batch`);
 - the native (C) twins (``FullVehicleNative.ssp`` and ``FullVehicleRoadNative.ssp`` beside
   the system, which ``mr-cosim build`` writes where a C compiler is found): our master at
   1 ms with metrics only (no recording), libcosimpy on the native self-contained SSP, and
@@ -30,6 +31,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from typing import Optional
 
 DEFAULT_STEPS = (0.0005, 0.001, 0.002, 0.005)
 #: Beside the bench's system: the same car of native (C) twins, road as system inputs, and
@@ -233,13 +235,37 @@ def _native_figures(system, duration: float, scenario: str, repeats: int,
         out["master_road_ssp_1ms"] = _best_of(native_road, None, lc_duration, 0.001, scenario,
                                               repeats, record=(), phases=True)
     if throughput_runs:
-        from cosim.sweep import throughput
         log("native sweep throughput on 1 and 2 Dask workers ...")
         out["throughput_runs_per_min_1_worker"] = throughput(native, n_runs=throughput_runs,
                                                              workers=1)
         out["throughput_runs_per_min_2_workers"] = throughput(native, n_runs=throughput_runs,
                                                               workers=2)
     return out
+
+
+def throughput(system, n_runs: int = 8, workers: int = 1, duration: float = 2.0,
+               step: float = 0.001, scenario: str = "combined",
+               scheduler: Optional[str] = None, repeats: int = 1) -> float:
+    """Runs per minute of ``n_runs`` identical runs (``duration`` s each) through the batch
+    runner (`cosim.batch.Batch`, the one ``mr-cosim sweep`` uses) on a fresh local cluster
+    of ``workers`` workers (or on ``scheduler``), after one warm-up run per worker (the
+    cluster's start and each worker's first load are not counted). With ``repeats`` > 1
+    the batch is timed that many times and the best rate is returned (the usual guard
+    against other load on the machine)."""
+    from cosim.batch import Batch, Job
+    job = Job({"scenario": scenario, "duration": duration, "step": step})
+    best = 0.0
+    with Batch(system, workers=workers, scheduler=scheduler) as batch:
+        batch.warm_up(job.spec)
+        for _ in range(max(1, int(repeats))):
+            t0 = time.perf_counter()
+            records = batch.run([job] * n_runs)
+            elapsed = time.perf_counter() - t0
+            bad = [r["error"] for r in records if r["status"] != "ok"]
+            if bad:
+                raise RuntimeError(f"throughput: {len(bad)} runs failed: {bad[0]}")
+            best = max(best, 60.0 * n_runs / elapsed)
+    return best
 
 
 def run_bench(system, duration: float = 20.0, steps=DEFAULT_STEPS, scenario: str = "combined",
@@ -300,7 +326,6 @@ def run_bench(system, duration: float = 20.0, steps=DEFAULT_STEPS, scenario: str
             figures["native_throughput_runs_per_min_2_workers"] = two
             figures["native_throughput_ratio_2_to_1"] = two / one
     if throughput_runs:
-        from cosim.sweep import throughput
         log("sweep throughput on 1 and 2 Dask workers ...")
         one = throughput(system, n_runs=throughput_runs, workers=1)
         two = throughput(system, n_runs=throughput_runs, workers=2)

@@ -318,7 +318,7 @@ def make_parser() -> argparse.ArgumentParser:
 
     from cosim.bench import add_parser as add_bench_parser
     from cosim.export import add_parser as add_export_system_parser
-    from cosim.sweep import add_parser as add_sweep_parser
+    from cosim.sweep.cli import add_parser as add_sweep_parser
     from cosim.validate import add_parser as add_validate_parser
     add_validate_parser(sub)
     add_sweep_parser(sub)

@@ -137,40 +137,51 @@ def compare(system, seeds=5, duration: float = 20.0, step: float = 0.001,
             road_class: str = "D", speed_kmh: float = 40.0, road_mode: str = "delayed",
             parameters=None, algorithm: str = "gauss-seidel", progress=None,
             controllers=CONTROLLERS) -> CompareResult:
-    """Run the controllers on ``seeds`` roads (an int: seeds 1..N; or a sequence of seeds)."""
+    """Run the controllers on ``seeds`` roads (an int: seeds 1..N; or a sequence of seeds).
+
+    The runs (seeds x controllers, each a run spec of `cosim.sweep.spec`) go through the
+    batch runner (`cosim.batch.Batch`) in this process; a run that fails raises its own
+    exception. ``progress``: a bar over the runs (None: on an interactive terminal)."""
     from scipy.signal import welch
 
-    from cosim.master import run
-    from cosim.road import generate_road
+    from cosim.batch import Batch, Job
 
     seed_list = tuple(range(1, int(seeds) + 1)) if isinstance(seeds, int) else tuple(seeds)
     if not seed_list:
         raise ValueError(f"seeds must be at least 1 but was {seeds!r}")
+    jobs = [Job({"scenario": c, "seed": seed, "road_class": road_class,
+                 "speed_kmh": speed_kmh, "duration": duration, "step": step,
+                 "road_mode": road_mode, "algorithm": algorithm, **dict(parameters or {})},
+                record=EXAMPLE_SIGNALS if i == 0 else PSD_SIGNALS)
+            for i, seed in enumerate(seed_list) for c in controllers]
+    spectra = {}  # (controller, seed) -> {signal: (f, psd)}
+    example = {}
+
+    def reduce(job, record):  # the series of a run -> its spectra; the first seed's kept
+        data = record.pop("series")
+        c, seed = job.spec["scenario"], job.spec["seed"]
+        if job.record == EXAMPLE_SIGNALS:
+            example[c] = data
+        spectra[c, seed] = {s: welch(data[s], fs=1.0 / step, nperseg=min(len(data[s]), 8192))
+                            for s in PSD_SIGNALS}
+
+    with Batch(system, in_process=True, errors="raise") as batch:
+        records = batch.run(jobs, on_record=reduce, progress=progress, desc="compare")
     runs = {c: [] for c in controllers}
     band = {c: [] for c in controllers}
     psd_sum = {c: {s: None for s in PSD_SIGNALS} for c in controllers}
-    example = {}
     freqs = None
-    for i, seed in enumerate(seed_list):
-        road = generate_road(road_class, speed_kmh, duration=duration + step, dt=step,
-                             seed=seed, mode=road_mode)
-        for c in controllers:
-            record = EXAMPLE_SIGNALS if i == 0 else PSD_SIGNALS
-            result = run(system, scenario=c, road=road, duration=duration, step=step,
-                         algorithm=algorithm, record=record, parameters=parameters,
-                         progress=progress)
-            runs[c].append(result.metrics)
-            data = result.data()
-            if i == 0:
-                example[c] = data
-            band_rms = {}
-            for s in PSD_SIGNALS:
-                f, p = welch(data[s], fs=1.0 / step, nperseg=min(len(data[s]), 8192))
-                freqs = f
-                psd_sum[c][s] = p if psd_sum[c][s] is None else psd_sum[c][s] + p
-                keep = f <= BAND_HZ
-                band_rms[BAND_NAMES[s]] = float(np.sqrt(np.sum(p[keep]) * (f[1] - f[0])))
-            band[c].append(band_rms)
+    for job, record in zip(jobs, records):  # in the order of the seeds: the same sums
+        c, seed = job.spec["scenario"], job.spec["seed"]
+        runs[c].append(record["metrics"])
+        band_rms = {}
+        for s in PSD_SIGNALS:
+            f, p = spectra[c, seed][s]
+            freqs = f
+            psd_sum[c][s] = p if psd_sum[c][s] is None else psd_sum[c][s] + p
+            keep = f <= BAND_HZ
+            band_rms[BAND_NAMES[s]] = float(np.sqrt(np.sum(p[keep]) * (f[1] - f[0])))
+        band[c].append(band_rms)
     psd = {c: {s: (freqs, psd_sum[c][s] / len(seed_list)) for s in PSD_SIGNALS}
            for c in controllers}
     settings = {"duration": duration, "step": step, "road_class": road_class,

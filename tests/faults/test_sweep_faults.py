@@ -175,7 +175,8 @@ def _strict(text: str):
 
 def test_cache_records_are_strict_json_and_the_table_keeps_inf(tmp_path):
     """Before: ``"body_acc_rms": Infinity`` in the cache record."""
-    from cosim.sweep import Cache, _row, result_columns
+    from cosim.sweep import Cache, result_columns
+    from cosim.sweep.output import table_row
     cache = Cache(tmp_path)
     record = {"key": "k", "status": "ok", "error": None, "wall_time_s": 1.0,
               "params": {"seed": 1, "controller.alpha": float("nan")},
@@ -186,7 +187,7 @@ def test_cache_records_are_strict_json_and_the_table_keeps_inf(tmp_path):
     assert stored["non_finite"] == {"metrics.body_acc_rms": "inf",
                                     "params.controller.alpha": "nan"}
     assert cache.get("k") == stored
-    row = _row(stored, result_columns([{"seed": 1}]))
+    row = table_row(stored, result_columns([{"seed": 1}]))
     assert row["body_acc_rms"] == float("inf") and row["pitch_acc_rms"] == 0.5
 
 
@@ -274,15 +275,16 @@ def test_a_signal_at_a_random_moment_stops_the_sweep_cleanly(system_ssp, tmp_pat
 _API_CHILD = """
 import json, os, signal, sys, threading
 from cosim import sweep
+from cosim.sweep import runner
 from cosim.lifecycle import Interrupted
 system, out, when = sys.argv[1], sys.argv[2], sys.argv[3]
 if when == "late":  # while the table is written, after the last run
     runs = sweep.expand({"seeds": 4, "duration": 0.5})
-    real = sweep.write_table
+    real = runner.write_table
     def write_then_signal(*args, **kwargs):
         os.kill(os.getpid(), signal.SIGTERM)
         return real(*args, **kwargs)
-    sweep.write_table = write_then_signal
+    runner.write_table = write_then_signal
 else:
     runs = sweep.expand({"seeds": 12, "duration": 2.0})  # about 5 s in all
     threading.Timer(float(when), os.kill, (os.getpid(), signal.SIGTERM)).start()

@@ -113,7 +113,7 @@ def test_names_are_checked_against_the_system_before_any_run(system_ssp, tmp_pat
         run_sweep(expand({"controller.alpah": "0.5", "scenario": "combined,nope", **SHORT}),
                   system_ssp, tmp_path, client=counting)
     text = str(err.value)
-    assert "did you mean controller.alpha" in text and "'nope'" in text
+    assert "did you mean 'alpha'" in text and "'nope'" in text
     assert counting.submitted == []
 
 
@@ -170,7 +170,8 @@ def test_an_existing_cluster_by_its_address(system_ssp, tmp_path, client):
 
 @pytest.mark.slow
 def test_throughput_is_runs_per_minute(system_ssp):
-    rate = sweep.throughput(system_ssp, n_runs=2, workers=1, duration=0.2)
+    from cosim.bench import throughput
+    rate = throughput(system_ssp, n_runs=2, workers=1, duration=0.2)
     assert 1.0 < rate < 60_000
 
 

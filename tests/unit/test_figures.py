@@ -1,4 +1,4 @@
-"""The figures (cosim.compare_plots, cosim.sweep_plots, cosim.damper_loops, cosim.figures)
+"""The figures (cosim.compare_plots, cosim.sweep.plots, cosim.damper_loops, cosim.figures)
 rendered from small synthetic data: no two texts overlap as matplotlib lays them out, the
 format and dpi arguments work, and pyplot's global state is left alone."""
 import struct
@@ -7,7 +7,8 @@ import matplotlib
 import numpy as np
 import pytest
 
-from cosim import compare_plots, damper_loops, figures, sweep_plots
+from cosim import compare_plots, damper_loops, figures
+from cosim.sweep import plots as sweep_plots
 from cosim.compare import CompareResult
 from damper_fmu import physics
 

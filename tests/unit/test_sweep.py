@@ -9,6 +9,9 @@ import numpy as np
 import pytest
 
 from cosim import sweep
+from cosim.metrics import METRICS
+from cosim.sweep import cli as sweep_cli
+from cosim.sweep.output import table_row
 from cosim.sweep import (Cache, Dimension, alpha_study, canonical, expand, fmu_parameters,
                          load_config, normalise_spec, parse_seeds, parse_values, run_key)
 
@@ -165,8 +168,8 @@ def _args(argv):
 def test_cli_options_and_toml_combine(tmp_path):
     args = _args(["--scenario", "passive,combined", "--seeds", "8", "--duration", "20",
                   "--workers", "2", "--out", str(tmp_path)])
-    assert args.func is sweep._cmd_sweep
-    dims, samples, _, metric = sweep.sweep_from_args(args)
+    assert args.func is sweep_cli._cmd_sweep
+    dims, samples, _, metric = sweep_cli.sweep_from_args(args)
     runs = expand(dims, samples)
     assert len(runs) == 16 and samples is None and metric == "body_acc_rms"
     # --set: any name, repeated or several at once; the command line overrides the TOML
@@ -174,22 +177,22 @@ def test_cli_options_and_toml_combine(tmp_path):
     cfg.write_text('seeds = 2\nscenario = "skyhook"\ncontroller.alpha = [0.1, 0.2]\n')
     args = _args(["--config", str(cfg), "--set", "alpha=0.3,0.4,0.5", "damper.c_0=800",
                   "--set", "speed_kmh=30:50:3", "--out", "x"])
-    runs = expand(*sweep.sweep_from_args(args)[:2])
+    runs = expand(*sweep_cli.sweep_from_args(args)[:2])
     assert len(runs) == 2 * 3 * 3
     assert {r["controller.alpha"] for r in runs} == {0.3, 0.4, 0.5}
     assert {r["scenario"] for r in runs} == {"skyhook"}
     assert {r["speed_kmh"] for r in runs} == {30.0, 40.0, 50.0}
     # the alpha study shortcut
     args = _args(["--alpha-study", "--out", "x"])
-    runs = expand(*sweep.sweep_from_args(args)[:2])
+    runs = expand(*sweep_cli.sweep_from_args(args)[:2])
     assert len(runs) == 19 * 8 and {r["scenario"] for r in runs} == {"combined"}
     assert sorted({r["controller.alpha"] for r in runs})[:3] == [0.05, 0.1, 0.15]
     args = _args(["--sample", "3", "--set", "alpha=0.1:0.9", "--out", "x"])
-    assert len(expand(*sweep.sweep_from_args(args)[:2])) == 3
+    assert len(expand(*sweep_cli.sweep_from_args(args)[:2])) == 3
     with pytest.raises(ValueError):
-        sweep.sweep_from_args(_args(["--set", "alpha", "--out", "x"]))
+        sweep_cli.sweep_from_args(_args(["--set", "alpha", "--out", "x"]))
     with pytest.raises(ValueError):
-        sweep.sweep_from_args(_args(["--metric", "nope", "--out", "x"]))
+        sweep_cli.sweep_from_args(_args(["--metric", "nope", "--out", "x"]))
 
 
 # ------------------------------------------------------------------------------ cache, table
@@ -210,11 +213,11 @@ def test_table_columns(tmp_path):
     assert columns[:5] == ["key", "status", "error", "wall_time_s", "worker"]
     assert columns[5:13] == list(sweep.RUN_FIELDS)
     assert columns[13] == "controller.alpha"
-    assert columns[14:] == [m.name for m in sweep.METRICS]
-    rows = [sweep._row({"key": "k1", "status": "ok", "error": None, "wall_time_s": 1.5,
+    assert columns[14:] == [m.name for m in METRICS]
+    rows = [table_row({"key": "k1", "status": "ok", "error": None, "wall_time_s": 1.5,
                         "worker": "w", "params": runs[0],
                         "metrics": {"body_acc_rms": 0.9}}, columns),
-            sweep._row({"key": "k2", "status": "failed", "error": "CosimError: no, really",
+            table_row({"key": "k2", "status": "failed", "error": "CosimError: no, really",
                         "params": runs[1], "metrics": {}}, columns)]
     paths = sweep.write_table(rows, tmp_path, columns)
     with open(paths["csv"], newline="") as f:

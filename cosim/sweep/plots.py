@@ -1,4 +1,4 @@
-"""The summary plots of a sweep (`cosim.sweep`), from its results rows.
+"""The summary plots of a sweep (`cosim.sweep.runner`), from its results rows.
 
 - ``metric_vs_<name>.<format>`` for every swept numeric parameter other than the seed:
   each headline RMS metric against the parameter, one line per scenario (each scenario
@@ -215,7 +215,7 @@ def alpha_figure(studies: Sequence[dict], rows: Sequence[dict] = ()):
 
 def alpha_plot(studies: Sequence[dict], path: Path, format=None, dpi: float = figures.DPI,
                rows: Sequence[dict] = ()) -> Path:
-    """The alpha studies (`cosim.sweep.alpha_study` results) in one figure: the metric
+    """The alpha studies (`cosim.sweep.stats.alpha_study` results) in one figure: the metric
     (mean and spread over the roads) and the paired difference to the optimum (mean and
     standard error over the seeds, the road-to-road spread removed). ``rows``: the sweep's
     rows, for the road and step in the title (else only the seeds are named)."""

@@ -1,0 +1,130 @@
+"""The sweep's cache: one JSON record per run in ``DIR/cache/<key>.json``.
+
+A record is written to a temporary file and renamed (a kill never leaves half a record),
+in strict JSON (a metric that is not finite is null, named under ``"non_finite"``). A
+sweep that runs again computes only the runs without a record; a file that is not a
+record of its run (`record_problem`) is named and the run computed again, never trusted.
+"""
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import tempfile
+from pathlib import Path
+from typing import Optional
+
+from cosim.sweep.spec import METRIC_NAMES, RUN_FIELDS
+
+__all__ = ["CACHE_DIR", "Cache", "record_problem"]
+
+#: The cache's folder inside a sweep's output folder.
+CACHE_DIR = "cache"
+
+
+def _is_number(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def record_problem(record, key: str, system_sha: Optional[str] = None,
+                   complete: bool = False) -> Optional[str]:
+    """Why ``record`` is not the cache record of run ``key`` (None when it is one).
+
+    A record is a JSON object with ``key`` (the run's key, also its file name), ``status``
+    ("ok" or "failed"), ``params`` (an object) and ``metrics`` (an object of numbers or
+    nulls); ``error`` a string or null (a string when failed), ``wall_time_s`` a number or
+    null, ``worker`` a string or null where present. With ``system_sha`` its
+    ``system_sha256`` must be that; with ``complete``, ``params`` must hold every run
+    field and an "ok" record every metric of the table (`cosim.metrics.METRICS`).
+    """
+    if not isinstance(record, dict):
+        kind = {list: "an array", str: "a string", bool: "a boolean", type(None): "null"}.get(
+            type(record), "a number")
+        return f"it holds {kind}, not a record (a JSON object)"
+    if record.get("key") != key:
+        return f"its key is {record.get('key')!r}, not {key!r} (its file name)"
+    status = record.get("status")
+    if status not in ("ok", "failed"):
+        return f"its status is {status!r}, not 'ok' or 'failed'"
+    params, metrics = record.get("params"), record.get("metrics")
+    if not isinstance(params, dict):
+        return f"its params are {type(params).__name__}, not an object"
+    if not isinstance(metrics, dict):
+        return f"its metrics are {type(metrics).__name__}, not an object"
+    bad = [k for k, v in metrics.items() if v is not None and not _is_number(v)]
+    if bad:
+        return f"its metric {bad[0]!r} is {metrics[bad[0]]!r}, not a number"
+    error = record.get("error")
+    if (error is not None and not isinstance(error, str)) or (status == "failed" and not error):
+        return f"its error is {error!r}, not a message"
+    if record.get("wall_time_s") is not None and not _is_number(record["wall_time_s"]):
+        return f"its wall_time_s is {record['wall_time_s']!r}, not a number"
+    if record.get("worker") is not None and not isinstance(record["worker"], str):
+        return f"its worker is {record['worker']!r}, not a string"
+    if system_sha is not None and record.get("system_sha256") != system_sha:
+        return "it was computed on another system (its system_sha256 differs)"
+    if complete:
+        missing = [f for f in RUN_FIELDS if f not in params]
+        if missing:
+            return f"its params lack {', '.join(missing)}"
+        missing = [m for m in METRIC_NAMES if m not in metrics]
+        if status == "ok" and missing:
+            return f"an 'ok' record without the metrics {', '.join(missing)}"
+    return None
+
+
+class Cache:
+    """One JSON record per run in ``DIR/cache/<key>.json``, written atomically, in strict
+    JSON (a number that is not finite is null, named with its value under
+    ``"non_finite"``: `cosim.master.strict_json`). A file that is not a record
+    (`record_problem`) is never trusted: `read` says why, and the run is computed again."""
+
+    def __init__(self, out_dir):
+        self.dir = Path(out_dir) / CACHE_DIR
+        self.dir.mkdir(parents=True, exist_ok=True)
+
+    def path(self, key: str) -> Path:
+        return self.dir / f"{key}.json"
+
+    def read(self, key: str, system_sha: Optional[str] = None,
+             complete: bool = False) -> tuple:
+        """``(record, None)``, ``(None, None)`` when there is no record, or ``(None, why)``
+        for a file that is not a record of this run (see `record_problem`)."""
+        try:
+            text = self.path(key).read_text()
+        except FileNotFoundError:
+            return None, None
+        except (OSError, UnicodeDecodeError) as exc:
+            return None, f"cannot be read ({exc})"
+        try:
+            record = json.loads(text)
+        except ValueError as exc:
+            return None, f"is not valid JSON ({exc})"
+        problem = record_problem(record, key, system_sha, complete)
+        return (None, f"is not a record of this run: {problem}") if problem else (record, None)
+
+    def get(self, key: str) -> Optional[dict]:
+        """The record of run ``key``, or None (missing, or not a record: `read`)."""
+        return self.read(key)[0]
+
+    def put(self, record: dict) -> Path:
+        from cosim.master import strict_json
+        path = self.path(record["key"])
+        text = json.dumps(strict_json(record), indent=1, allow_nan=False)
+        fd, tmp = tempfile.mkstemp(prefix=f".{record['key']}.", suffix=".tmp", dir=self.dir)
+        try:
+            with os.fdopen(fd, "w") as f:
+                f.write(text)
+                f.flush()
+                os.fsync(f.fileno())
+            os.replace(tmp, path)
+        except BaseException:
+            with contextlib.suppress(OSError):
+                os.unlink(tmp)
+            raise
+        return path
+
+    def keys(self) -> set:
+        return {p.stem for p in self.dir.glob("*.json")}
+
+

@@ -1,0 +1,459 @@
+"""Run specs: what defines a run, and the grammar of a sweep (lists, grids, ranges, TOML).
+
+A *run* is fully defined by a small dict of parameters (a *run spec*)::
+
+    {"scenario": "combined", "seed": 3, "road_class": "D", "speed_kmh": 40.0,
+     "duration": 20.0, "step": 0.001, "road_mode": "delayed", "algorithm": "gauss-seidel",
+     "controller.alpha": 0.6, "damper.c_0": 900.0}
+
+The run-level fields (`RUN_FIELDS`) are always present (`DEFAULTS` fills them); every
+other entry is a parameter override on top of the scenario's parameter set, by
+``component.variable`` or by one of the convenience names (`ALIASES`):
+
+=================  ==========================================================================
+name               sets
+=================  ==========================================================================
+``alpha``          ``controller.alpha`` (the mixing factor of rule (3))
+``strategy``       ``controller.strategy``; a name (``skyhook``) or the integer (1)
+``i_max``          ``controller.i_max`` **and** ``damper_FL..RR.i_max``: the largest current
+                   the controller commands and the clamp of the dampers move together (with
+                   only the controller's, a command above the dampers' 1 A is clamped away);
+                   ``controller.i_max`` alone sets only the controller
+``damper.X``       ``damper_FL.X``, ``damper_FR.X``, ``damper_RL.X``, ``damper_RR.X``
+=================  ==========================================================================
+
+A sweep is a list of run specs: the cartesian product of the swept values (`expand`,
+grid) or N random draws of the parameters given as ranges crossed with the ones given as
+lists (random). Values come from the command line (`parse_values`, `parse_seeds`) or a
+TOML file (`load_config`). Each run has a stable key (`run_key`: the SHA-256 of its
+canonical JSON, aliases expanded, together with the SHA-256 of the SSP archive, so new
+FMUs are new runs). `validate` checks the names and scenarios against the system before
+anything runs.
+"""
+from __future__ import annotations
+
+import hashlib
+import itertools
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Dict, List, Optional, Sequence
+
+import numpy as np
+
+from cosim.master import CORNERS
+from cosim.metrics import METRICS
+
+__all__ = ["RUN_FIELDS", "DEFAULTS", "ALIASES", "ALPHA_STUDY", "METRIC_NAMES", "Dimension",
+           "parse_values", "parse_seeds", "load_config", "known_name", "normalise_spec",
+           "fmu_parameters", "canonical", "run_key", "expand", "swept_names", "validate",
+           "scalar"]
+
+#: The run-level fields of every run spec, in the order of the results table.
+RUN_FIELDS = ("scenario", "seed", "road_class", "speed_kmh", "duration", "step", "road_mode",
+              "algorithm")
+#: Their values when a sweep does not give them: the paper's experiment.
+DEFAULTS = {"scenario": "combined", "seed": 1, "road_class": "D", "speed_kmh": 40.0,
+            "duration": 20.0, "step": 0.001, "road_mode": "delayed",
+            "algorithm": "gauss-seidel"}
+#: Convenience names -> the ``component.variable`` parameters they set.
+ALIASES = {
+    "alpha": ("controller.alpha",),
+    "strategy": ("controller.strategy",),
+    "i_max": ("controller.i_max",) + tuple(f"damper_{c}.i_max" for c in CORNERS),
+}
+#: Aliases that are only a different name for one parameter: the spec uses the long name.
+RENAME = {"alpha": "controller.alpha", "strategy": "controller.strategy"}
+#: The metrics of every run, in the order of the results table.
+METRIC_NAMES = tuple(m.name for m in METRICS)
+#: The alpha study of ``mr-cosim sweep --alpha-study``: alpha 0.05 .. 0.95 in 0.05 steps,
+#: 8 seeds, the combined controller.
+ALPHA_STUDY = {"scenario": ["combined"], "controller.alpha": "0.05:0.95:19", "seeds": 8}
+
+
+@dataclass(frozen=True)
+class Dimension:
+    """One swept name: a list of values, or a range ``[low, high]`` (random sampling)."""
+
+    name: str
+    values: tuple = ()
+    low: Optional[float] = None
+    high: Optional[float] = None
+
+    @property
+    def is_range(self) -> bool:
+        return self.low is not None
+
+
+def _round(x: float) -> float:
+    """12 significant digits: 0.35000000000000003 -> 0.35 (stable keys, clean tables)."""
+    return float(f"{x:.12g}")
+
+
+def scalar(text: str):
+    """'true' -> True, '3' -> 3, '0.5' -> 0.5, anything else stays a string."""
+    t = text.strip()
+    low = t.lower()
+    if low in ("true", "false"):
+        return low == "true"
+    try:
+        return int(t)
+    except ValueError:
+        pass
+    try:
+        return float(t)
+    except ValueError:
+        return t
+
+
+def _linspace(name: str, start, stop, num) -> tuple:
+    if isinstance(num, float) and num.is_integer():
+        num = int(num)
+    if not isinstance(num, int) or isinstance(num, bool) or num < 1:
+        raise ValueError(f"{name}: the number of points of start:stop:num must be an integer "
+                         f">= 1 but was {num!r}")
+    for v in (start, stop):
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise ValueError(f"{name}: start:stop:num needs numbers but got {v!r}")
+    return tuple(_round(float(v)) for v in np.linspace(float(start), float(stop), num))
+
+
+def parse_values(name: str, text) -> Dimension:
+    """The values of one swept name, from the command line or a TOML string.
+
+    ``"0.05:0.95:19"`` 19 points from 0.05 to 0.95 (both included); ``"0.25,0.5,0.75"`` a
+    list; ``"0.05:0.95"`` a range, drawn uniformly by a random sweep (``--sample``);
+    ``"combined"`` one value. Numbers, ``true``/``false`` and strings are recognised.
+    """
+    if not isinstance(text, str):
+        return _dimension_from_value(name, text)
+    text = text.strip()
+    if not text:
+        raise ValueError(f"{name}: no value given")
+    if ":" in text and "," not in text:
+        parts = [scalar(p) for p in text.split(":")]
+        if not all(isinstance(p, (int, float)) and not isinstance(p, bool) for p in parts) \
+                or len(parts) not in (2, 3):
+            raise ValueError(f"{name}: {text!r} is neither start:stop:num nor low:high (numbers)")
+        if len(parts) == 3:
+            return Dimension(name, _linspace(name, *parts))
+        low, high = (float(p) for p in parts)
+        if not high >= low:
+            raise ValueError(f"{name}: range {text!r} needs low <= high")
+        return Dimension(name, low=low, high=high)
+    values = tuple(scalar(p) for p in text.split(",") if p.strip())
+    if not values:
+        raise ValueError(f"{name}: no value given in {text!r}")
+    return Dimension(name, values)
+
+
+def _dimension_from_value(name: str, value) -> Dimension:
+    """A TOML value: a scalar, a list, or a table {start, stop, num} / {low, high}."""
+    if isinstance(value, dict):
+        keys = set(value)
+        if keys == {"start", "stop", "num"}:
+            return Dimension(name, _linspace(name, value["start"], value["stop"], value["num"]))
+        if keys == {"low", "high"}:
+            low, high = float(value["low"]), float(value["high"])
+            if not high >= low:
+                raise ValueError(f"{name}: range needs low <= high but was {value}")
+            return Dimension(name, low=low, high=high)
+        raise ValueError(f"{name}: a table must be {{start, stop, num}} (a grid axis) or "
+                         f"{{low, high}} (a range for random sampling) but had {sorted(keys)}")
+    if isinstance(value, (list, tuple)):
+        if not value:
+            raise ValueError(f"{name}: an empty list")
+        return Dimension(name, tuple(value))
+    if isinstance(value, str):
+        return parse_values(name, value)
+    return Dimension(name, (value,))
+
+
+def parse_seeds(value) -> tuple:
+    """Seeds: ``8`` -> 1..8; ``"3:10"`` -> 3..10; ``"1,4,7"`` or ``[1, 4, 7]`` -> those."""
+    if isinstance(value, str):
+        text = value.strip()
+        if ":" in text:
+            a, _, b = text.partition(":")
+            lo, hi = int(a), int(b)
+            if hi < lo:
+                raise ValueError(f"seeds {text!r}: the end must not be below the start")
+            return tuple(range(lo, hi + 1))
+        if "," in text:
+            return tuple(int(p) for p in text.split(",") if p.strip())
+        value = int(text)
+    if isinstance(value, (list, tuple)):
+        return tuple(int(v) for v in value)
+    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+        raise ValueError(f"seeds must be a count >= 1, a:b or a list but was {value!r}")
+    return tuple(range(1, value + 1))
+
+
+
+
+def _toml_load(path: Path) -> dict:
+    try:
+        import tomllib  # Python >= 3.11
+    except ModuleNotFoundError:  # pragma: no cover - Python 3.10
+        try:
+            import tomli as tomllib
+        except ModuleNotFoundError:
+            raise ValueError(f"{path}: reading TOML on Python < 3.11 needs tomli "
+                             "(pip install tomli)") from None
+    with open(path, "rb") as f:
+        return tomllib.load(f)
+
+
+_SETTINGS = ("samples", "sample_seed", "seeds", "metric")
+
+
+def _flatten(table: dict, prefix: str = "") -> dict:
+    """TOML dotted keys make nested tables: {"controller": {"alpha": v}} -> {"controller.alpha": v};
+    a table {start, stop, num} or {low, high} is a value, not a level."""
+    out = {}
+    for key, value in table.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, dict) and not (set(value) <= {"start", "stop", "num", "low",
+                                                           "high"} and value):
+            out.update(_flatten(value, name + "."))
+        else:
+            out[name] = value
+    return out
+
+
+def load_config(path) -> dict:
+    """A sweep from a TOML file: ``{"dimensions": {name: Dimension}, "samples": ..,
+    "sample_seed": .., "seeds": .., "metric": ..}``.
+
+    Top-level keys ``samples``, ``sample_seed``, ``seeds`` and ``metric`` are settings;
+    every other key (dotted keys such as ``controller.alpha`` or a ``[controller]`` table
+    included) is a swept name, whose value is a scalar, a list, a table ``{start, stop,
+    num}`` (a grid axis), a table ``{low, high}`` (a range for a random sweep) or a string
+    in the command-line syntax (``"0.05:0.95:19"``). An optional ``[sweep]`` table is read
+    the same way.
+    """
+    path = Path(path)
+    data = _toml_load(path)
+    if isinstance(data.get("sweep"), dict):
+        data = {**{k: v for k, v in data.items() if k != "sweep"}, **data["sweep"]}
+    out = {"dimensions": {}}
+    for key in _SETTINGS:
+        if key in data:
+            out[key] = data.pop(key)
+    for name, value in _flatten(data).items():
+        out["dimensions"][name] = _dimension_from_value(name, value)
+    return out
+
+
+
+
+def known_name(name: str) -> str:
+    if name in RUN_FIELDS or name in ALIASES or "." in name:
+        return name
+    known = ", ".join(RUN_FIELDS + tuple(ALIASES))
+    raise ValueError(f"unknown sweep name {name!r}: use one of {known}, damper.<variable> or "
+                     f"<component>.<variable>")
+
+
+def _canon_number(value):
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        return value
+    if isinstance(value, (np.integer, np.floating)):
+        value = value.item()
+    if isinstance(value, float):
+        if not math.isfinite(value):
+            return value
+        if value.is_integer() and abs(value) < 2 ** 53:
+            return int(value)
+        return _round(value)
+    return value
+
+
+def normalise_spec(spec: dict) -> dict:
+    """A run spec with every run field (defaults filled in), convenience names renamed
+    (``alpha`` -> ``controller.alpha``), strategy names turned into their integer and the
+    run fields' types fixed. Raises ValueError for an unknown name or a bad value."""
+    from cosim.ssp import STRATEGIES
+    out = dict(DEFAULTS)
+    extra = {}
+    for name, value in spec.items():
+        name = RENAME.get(known_name(name), name)
+        if isinstance(value, (np.integer, np.floating)):
+            value = value.item()
+        if name in RUN_FIELDS:
+            out[name] = value
+        else:
+            extra[name] = value
+    if "controller.strategy" in extra and isinstance(extra["controller.strategy"], str):
+        s = extra["controller.strategy"]
+        if s not in STRATEGIES:
+            raise ValueError(f"strategy {s!r}: use one of {', '.join(STRATEGIES)} or 0..4")
+        extra["controller.strategy"] = STRATEGIES[s]
+    try:
+        seed = out["seed"]
+        if isinstance(seed, float) and seed.is_integer():
+            seed = int(seed)
+        if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+            raise ValueError(f"seed must be an integer >= 0 but was {seed!r}")
+        out["seed"] = seed
+        for key in ("speed_kmh", "duration", "step"):
+            v = out[key]
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not v > 0 \
+                    or not math.isfinite(v):
+                raise ValueError(f"{key} must be a number > 0 but was {v!r}")
+            out[key] = _round(float(v))
+        out["road_class"] = str(out["road_class"]).upper()
+        for key in ("scenario", "road_mode", "algorithm"):
+            out[key] = str(out[key])
+    except (TypeError, ValueError) as exc:
+        raise ValueError(str(exc)) from None
+    out.update(extra)
+    return out
+
+
+def fmu_parameters(spec: dict) -> dict:
+    """The overrides of a (normalised) run spec as ``{"component.variable": value}``, the
+    convenience names expanded (``i_max``, ``damper.X``)."""
+    out = {}
+    for name, value in spec.items():
+        if name in RUN_FIELDS:
+            continue
+        name = RENAME.get(name, name)
+        if name in ALIASES:
+            targets = ALIASES[name]
+        elif name.startswith("damper."):
+            targets = tuple(f"damper_{c}.{name[len('damper.'):]}" for c in CORNERS)
+        else:
+            targets = (name,)
+        for t in targets:
+            out[t] = value
+    return out
+
+
+def canonical(spec: dict) -> dict:
+    """What identifies a run: its run fields and its expanded overrides, numbers in one
+    form (20.0 and 20 alike, 0.35000000000000003 as 0.35)."""
+    spec = normalise_spec(spec)
+    out = {f: _canon_number(spec[f]) for f in RUN_FIELDS}
+    out["parameters"] = {k: _canon_number(v) for k, v in sorted(fmu_parameters(spec).items())}
+    return out
+
+
+def run_key(spec: dict, system_sha: str = "") -> str:
+    """Stable key of a run: SHA-256 (32 hex digits) of its canonical JSON and the system's
+    SHA-256. Equal runs on equal FMUs share a key; anything else does not."""
+    text = json.dumps({"run": canonical(spec), "system": system_sha}, sort_keys=True,
+                      separators=(",", ":"), allow_nan=True)
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()[:32]
+
+
+def expand(dimensions, samples: Optional[int] = None, sample_seed: int = 0) -> List[dict]:
+    """The run specs of a sweep.
+
+    Parameters
+    ----------
+    dimensions : mapping
+        name -> `Dimension`, a list of values, a scalar, or a string in the command-line
+        syntax (`parse_values`); ``seeds`` (count, a:b or list; `parse_seeds`) is accepted
+        as a name for ``seed``.
+    samples : int or None
+        None: a grid, the cartesian product of every list (a range is an error).
+        N: a random sweep: N points drawn uniformly in the ranges (``seed`` ranges give
+        integers), crossed with every list; ``sample_seed`` seeds the draws.
+
+    Returns
+    -------
+    list of normalised run specs, in a stable order, each run once.
+    """
+    dims: Dict[str, Dimension] = {}
+    for name, value in dict(dimensions).items():
+        if name == "seeds":
+            dims["seed"] = Dimension("seed", parse_seeds(value))
+            continue
+        name = RENAME.get(known_name(name), name)
+        dim = value if isinstance(value, Dimension) else (
+            parse_values(name, value) if isinstance(value, str) else _dimension_from_value(name, value))
+        dims[name] = Dimension(name, dim.values, dim.low, dim.high)
+    lists = [d for d in dims.values() if not d.is_range]
+    ranges = [d for d in dims.values() if d.is_range]
+    if samples is None:
+        if ranges:
+            raise ValueError(f"{ranges[0].name}: a range low:high needs a random sweep "
+                             "(--sample N); for a grid give start:stop:num or a list")
+        points = [{}]
+    else:
+        if not isinstance(samples, int) or samples < 1:
+            raise ValueError(f"samples must be an integer >= 1 but was {samples!r}")
+        if not ranges:
+            raise ValueError("a random sweep (--sample N) needs at least one range low:high")
+        rng = np.random.default_rng(sample_seed)
+        points = []
+        for _ in range(samples):
+            p = {}
+            for d in ranges:
+                if d.name == "seed":
+                    p[d.name] = int(rng.integers(int(d.low), int(d.high) + 1))
+                else:
+                    p[d.name] = _round(float(rng.uniform(d.low, d.high)))
+            points.append(p)
+    names = [d.name for d in lists]
+    runs, seen = [], set()
+    for point in points:
+        for combo in itertools.product(*(d.values for d in lists)):
+            spec = normalise_spec({**dict(zip(names, combo)), **point})
+            ident = json.dumps(canonical(spec), sort_keys=True)
+            if ident not in seen:
+                seen.add(ident)
+                runs.append(spec)
+    return runs
+
+
+def swept_names(runs: Sequence[dict]) -> List[str]:
+    """The names whose value differs between the runs, in the runs' order."""
+    names = list(dict.fromkeys(k for r in runs for k in r))
+    out = []
+    for n in names:
+        vals = {json.dumps(_canon_number(r.get(n)), default=str) for r in runs}
+        if len(vals) > 1:
+            out.append(n)
+    return out
+
+
+def validate(runs: Sequence[dict], system) -> None:
+    """Check names and scenarios against the system before anything is submitted: every
+    override a parameter of its component, every scenario a parameter set. Values are the
+    FMUs' business (a refused value is a failed run, recorded)."""
+    from fmpy import read_model_description
+
+    from cosim.system import _did_you_mean, open_system
+    problems = []
+    with open_system(system) as sysd:
+        comps = {c.name: c for c in sysd.components}
+        variables = {name: {v.name: v for v in read_model_description(str(c.fmu)).modelVariables}
+                     for name, c in comps.items()}
+        scenarios = set(sysd.parameter_sets)
+    seen = set()
+    for spec in runs:
+        if spec["scenario"] not in scenarios and ("scenario", spec["scenario"]) not in seen:
+            seen.add(("scenario", spec["scenario"]))
+            problems.append(f"scenario {spec['scenario']!r} is not a parameter set of the "
+                            f"system (known: {', '.join(sorted(scenarios))})")
+        for name in fmu_parameters(spec):
+            if name in seen:
+                continue
+            seen.add(name)
+            element, _, variable = name.partition(".")
+            if element not in comps:
+                problems.append(f"{name}: no component {element!r} (components: "
+                                f"{', '.join(comps)})")
+                continue
+            var = variables[element].get(variable)
+            if var is None or var.causality != "parameter":
+                params = [v for v, x in variables[element].items() if x.causality == "parameter"]
+                problems.append(f"{name}: {element} has no parameter {variable!r}"
+                                f"{_did_you_mean(variable, params)}")
+    if problems:
+        raise ValueError("the sweep does not fit the system:\n  " + "\n  ".join(problems))
+
+
