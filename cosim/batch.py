@@ -185,7 +185,7 @@ class Batch:
             else:
                 if self._client is None:
                     raise RuntimeError("a dask batch runs inside its with block")
-                self._run_on_dask(jobs, done)
+                self._run_on_dask(jobs, done, desc)
         finally:
             if bar is not None:
                 bar.close()
@@ -200,7 +200,7 @@ class Batch:
             record["worker"] = "local"
             done(i, job, self.key(job), record, True)
 
-    def _run_on_dask(self, jobs: List[Job], done) -> None:
+    def _run_on_dask(self, jobs: List[Job], done, desc: str) -> None:
         """The sliding window. A run whose task itself failed (a worker died, the package
         is missing on a worker) is recorded as failed but not cached, so that it is tried
         again next time. A signal noted meanwhile (`cosim.lifecycle.pending_signal`)
@@ -235,7 +235,7 @@ class Batch:
                 if not submit_next():
                     break
             while not ac.is_empty():
-                check_signals("during the batch")
+                check_signals(f"during the {desc}")
                 if not ac.has_ready():
                     _time.sleep(0.05)
                     continue
