@@ -53,6 +53,11 @@ from cosim.sweep.tasks import run_one, task
 
 __all__ = ["Job", "Batch", "run_batch", "progress_bar"]
 
+#: How often a dask batch looks for completed runs and noted signals [s]: a record is taken
+#: (and a signal seen) within this of its coming; short beside a run, so that a timed batch
+#: (`cosim.bench.throughput`) is not made longer by it.
+POLL_S = 0.01
+
 
 @dataclass(frozen=True)
 class Job:
@@ -134,11 +139,6 @@ class Batch:
             self._client.cancel([self._data_future])
         self._data_future = None
 
-    @property
-    def client(self):
-        """The dask client while the batch is open (None in process)."""
-        return self._client
-
     # ------------------------------------------------------------------ the runs
     def key(self, job: Job) -> str:
         return job.key if job.key is not None else run_key(job.spec, self.sha)
@@ -147,10 +147,13 @@ class Batch:
         record["key"] = key
         record.setdefault("params", job.spec)
         record["system_sha256"] = self.sha
-        if ran and self.cache is not None:
+        if ran and self.cache is not None:  # as the cache holds it: the same table after
             from cosim.master import strict_json
-            record = strict_json(record)  # as the cache holds it: the same table after
+            series = record.pop("series", None)
+            record = strict_json(record)
             self.cache.put(record)
+            if series is not None:
+                record["series"] = series
         self.records[i] = record
         return record
 
@@ -237,7 +240,7 @@ class Batch:
             while not ac.is_empty():
                 check_signals(f"during the {desc}")
                 if not ac.has_ready():
-                    _time.sleep(0.05)
+                    _time.sleep(POLL_S)
                     continue
                 fut = next(ac)
                 i, job, key = running.pop(fut.key)

@@ -68,11 +68,11 @@ def run_sweep(runs: Sequence[dict], system, out_dir, workers: Optional[int] = No
     metric : the metric of the alpha report
 
     SIGINT and SIGTERM (`cosim.lifecycle.deferred_signals`: noted, then looked at between
-    completions, every 50 ms) and a KeyboardInterrupt stop the sweep: the pending runs are
-    cancelled, the cluster is closed (its workers ended, its temporary folder removed),
-    the table is written for the runs done, and a `cosim.lifecycle.Interrupted` (or the
-    KeyboardInterrupt) is raised with ``result`` attached. The same call later computes
-    only what is missing. A cache file that is not a record of its run is named in
+    completions, every `cosim.batch.POLL_S`) and a KeyboardInterrupt stop the sweep: the
+    pending runs are cancelled, the cluster is closed (its workers ended, its temporary
+    folder removed), the table is written for the runs done, and a
+    `cosim.lifecycle.Interrupted` (or the KeyboardInterrupt) is raised with ``result``
+    attached. The same call later computes only what is missing. A cache file that is not a record of its run is named in
     ``result.bad_records`` and the run computed again.
     """
     check_workers(workers)
