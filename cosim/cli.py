@@ -132,9 +132,10 @@ def make_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_variables)
 
     from cosim import (bench, damper_identification, damper_loops, docs, export, modes,
-                       plot_cmd, run_cmd, sweep, twins, validate)
+                       plot_cmd, run_cmd, twins, validate)
+    from cosim.sweep import cli as sweep_cli
     for module in (run_cmd, plot_cmd, modes, damper_loops, damper_identification, validate,
-                   sweep, bench, export, twins, docs):
+                   sweep_cli, bench, export, twins, docs):
         module.add_parser(sub)
     return parser
 
