@@ -2,12 +2,11 @@
 from __future__ import annotations
 
 import argparse
-import json
 import signal
 import sys
 from pathlib import Path
 
-from cosim.cli_common import DEFAULT_FMU_DIR, system_path
+from cosim.cli_common import DEFAULT_FMU_DIR
 from cosim.errors import UsageError
 
 
@@ -33,44 +32,6 @@ def _cmd_build(args) -> int:
     return 0
 
 
-def _cmd_variables(args) -> int:
-    from cosim.docs import fmu_names, variable_table
-    names = args.fmu or fmu_names()
-    unknown = [n for n in names if n not in fmu_names()]
-    if unknown:
-        raise UsageError(f"unknown FMU {unknown[0]!r}; the FMUs are {', '.join(fmu_names())}")
-    for name in names:
-        print(f"### {name}\n\n{variable_table(name)}\n")
-    return 0
-
-
-def _cmd_compare(args) -> int:
-    from cosim import compare as cmp
-    out = Path(args.out)
-    command = "mr-cosim " + " ".join(sys.argv[1:]) if sys.argv[1:2] == ["compare"] else \
-        f"mr-cosim compare --seeds {args.seeds} --duration {args.duration:g} --out {args.out}"
-    result = cmp.compare(system_path(args.system), seeds=args.seeds, duration=args.duration, step=args.step,
-                         road_class=args.road_class, speed_kmh=args.speed_kmh,
-                         road_mode=args.road_mode)
-    extra = {}
-    if args.evidence:
-        extra["evidence"] = cmp.evidence(args.system, seeds=args.evidence_seeds,
-                                         duration=args.duration, step=args.step)
-    if args.convergence:
-        extra["convergence"] = cmp.convergence(args.system, duration=args.convergence_duration)
-    paths = cmp.write_report(result, out, command=command, **extra)
-    if args.json:
-        doc = result.to_json()
-        if "convergence" in extra:
-            doc["convergence"] = extra["convergence"]
-        from cosim.master import strict_json
-        print(json.dumps(strict_json(doc), allow_nan=False))
-    else:
-        print(cmp.markdown_table(result))
-        print(f"\nwrote {paths['report']}, {paths['json']} and the figures in {out}")
-    return 0
-
-
 def make_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="mr-cosim",
@@ -93,49 +54,11 @@ def make_parser() -> argparse.ArgumentParser:
     p.add_argument("--force", action="store_true", help="rebuild even if up to date")
     p.set_defaults(func=_cmd_build)
 
-    p = sub.add_parser("compare", help="the paper's evaluation: passive, skyhook and combined "
-                                       "on the same roads, beside the paper's numbers",
-                       description="Run passive, skyhook and combined on the same ISO 8608 "
-                                   "roads (one per seed) and write the report beside the "
-                                   "paper's numbers: statistics over the seeds, the paper's "
-                                   "figures redrawn, report.md and compare.json.")
-    p.add_argument("--system", default=str(DEFAULT_FMU_DIR / "FullVehicle.ssp"),
-                   help="SSP file (default: fmus/FullVehicle.ssp)")
-    p.add_argument("--seeds", type=int, default=5, help="road realisations (default 5)")
-    p.add_argument("--duration", type=float, default=20.0, help="per run [s] (default 20)")
-    p.add_argument("--step", type=float, default=0.001, help="communication step [s]")
-    p.add_argument("--road-class", default="D", help="ISO 8608 class A..H (default: D)")
-    p.add_argument("--speed-kmh", type=float, default=40.0,
-                   help="vehicle speed (default: 40)")
-    p.add_argument("--road-mode", default="delayed", choices=("delayed", "independent"),
-                   help="rear wheels on the front tracks delayed (default), or four "
-                        "independent tracks")
-    p.add_argument("--out", default="results/compare", help="report folder "
-                                                           "(default results/compare)")
-    p.add_argument("--json", action="store_true", help="print the comparison as JSON")
-    p.add_argument("--evidence", action="store_true",
-                   help="also run the variants that explain the differences from the paper")
-    p.add_argument("--evidence-seeds", type=int, default=3,
-                   help="road seeds of each evidence variant (default 3)")
-    p.add_argument("--convergence", action="store_true",
-                   help="also show the co-simulation error against the communication step "
-                        "(monolithic reference)")
-    p.add_argument("--convergence-duration", type=float, default=5.0,
-                   help="simulated time of each convergence run [s] (default 5)")
-    p.set_defaults(func=_cmd_compare)
-
-    p = sub.add_parser("variables", help="the FMUs' variable tables in Markdown",
-                       description="The variables of each FMU (name, causality, unit, start, "
-                                   "range, description) as Markdown tables, generated from "
-                                   "the slaves' variable tables.")
-    p.add_argument("fmu", nargs="*", help="FMU name(s) (default: all)")
-    p.set_defaults(func=_cmd_variables)
-
-    from cosim import (bench, damper_identification, damper_loops, docs, export, modes,
-                       plot_cmd, run_cmd, twins, validate)
+    from cosim import (bench, compare, damper_identification, damper_loops, docs, export,
+                       modes, plot_cmd, run_cmd, twins, validate)
     from cosim.sweep import cli as sweep_cli
-    for module in (run_cmd, plot_cmd, modes, damper_loops, damper_identification, validate,
-                   sweep_cli, bench, export, twins, docs):
+    for module in (run_cmd, compare, plot_cmd, modes, damper_loops, damper_identification,
+                   validate, sweep_cli, bench, export, twins, docs):
         module.add_parser(sub)
     return parser
 

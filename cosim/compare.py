@@ -227,13 +227,14 @@ def markdown_table(result: CompareResult) -> str:
 
 
 def write_report(result: CompareResult, out_dir: Path, command: str = "", evidence=None,
-                 convergence=None) -> dict:
-    """``report.md``, ``compare.json`` and the figures into ``out_dir``; returns the paths."""
+                 convergence=None, format: str = "png", dpi: float = 150) -> dict:
+    """``report.md``, ``compare.json`` and the figures (``format`` "png", "svg" or "pdf",
+    at ``dpi``) into ``out_dir``; returns the paths."""
     from cosim import compare_plots
 
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    figures = compare_plots.write_figures(result, out_dir)
+    figures = compare_plots.write_figures(result, out_dir, format=format, dpi=dpi)
     lines = ["# The paper's evaluation, reproduced", ""]
     if command:
         lines += [f"Made by `{command}`.", ""]
@@ -399,3 +400,75 @@ def convergence_table(conv: dict) -> str:
     rows += ["", "Series error: RMS of (co-simulation − reference) over the RMS of the "
              "reference, at the instants both have."]
     return "\n".join(rows)
+
+
+# ----------------------------------------------------------------------------- the command
+
+def add_parser(sub) -> None:
+    """``mr-cosim compare``."""
+    from cosim.cli_common import DEFAULT_SYSTEM
+    p = sub.add_parser("compare", help="the paper's evaluation: passive, skyhook and combined "
+                                       "on the same roads, beside the paper's numbers",
+                       description="Run passive, skyhook and combined on the same ISO 8608 "
+                                   "roads (one per seed) and write the report beside the "
+                                   "paper's numbers: statistics over the seeds, the paper's "
+                                   "figures redrawn, report.md and compare.json.")
+    p.add_argument("--system", default=str(DEFAULT_SYSTEM),
+                   help="SSP file (default: fmus/FullVehicle.ssp)")
+    p.add_argument("--seeds", type=int, default=5, help="road realisations (default 5)")
+    p.add_argument("--duration", type=float, default=20.0, help="per run [s] (default 20)")
+    p.add_argument("--step", type=float, default=0.001, help="communication step [s]")
+    p.add_argument("--road-class", default="D", help="ISO 8608 class A..H (default: D)")
+    p.add_argument("--speed-kmh", type=float, default=40.0,
+                   help="vehicle speed (default: 40)")
+    p.add_argument("--road-mode", default="delayed", choices=("delayed", "independent"),
+                   help="rear wheels on the front tracks delayed (default), or four "
+                        "independent tracks")
+    p.add_argument("--out", default="results/compare", help="report folder "
+                                                           "(default results/compare)")
+    p.add_argument("--json", action="store_true", help="print the comparison as JSON")
+    p.add_argument("--evidence", action="store_true",
+                   help="also run the variants that explain the differences from the paper")
+    p.add_argument("--evidence-seeds", type=int, default=3,
+                   help="road seeds of each evidence variant (default 3)")
+    p.add_argument("--convergence", action="store_true",
+                   help="also show the co-simulation error against the communication step "
+                        "(monolithic reference)")
+    p.add_argument("--convergence-duration", type=float, default=5.0,
+                   help="simulated time of each convergence run [s] (default 5)")
+    from cosim.figures import add_figure_options
+    add_figure_options(p)
+    p.set_defaults(func=_cmd_compare)
+
+
+def _cmd_compare(args) -> int:
+    import json
+    import sys
+
+    from cosim.cli_common import system_path
+    from cosim.figures import check_dpi
+    check_dpi(args.dpi)
+    out = Path(args.out)
+    command = "mr-cosim " + " ".join(sys.argv[1:]) if sys.argv[1:2] == ["compare"] else \
+        f"mr-cosim compare --seeds {args.seeds} --duration {args.duration:g} --out {args.out}"
+    result = compare(system_path(args.system), seeds=args.seeds, duration=args.duration,
+                     step=args.step, road_class=args.road_class, speed_kmh=args.speed_kmh,
+                     road_mode=args.road_mode)
+    extra = {}
+    if args.evidence:
+        extra["evidence"] = evidence(args.system, seeds=args.evidence_seeds,
+                                     duration=args.duration, step=args.step)
+    if args.convergence:
+        extra["convergence"] = convergence(args.system, duration=args.convergence_duration)
+    paths = write_report(result, out, command=command, format=args.format, dpi=args.dpi,
+                         **extra)
+    if args.json:
+        doc = result.to_json()
+        if "convergence" in extra:
+            doc["convergence"] = extra["convergence"]
+        from cosim.master import strict_json
+        print(json.dumps(strict_json(doc), allow_nan=False))
+    else:
+        print(markdown_table(result))
+        print(f"\nwrote {paths['report']}, {paths['json']} and the figures in {out}")
+    return 0

@@ -422,6 +422,8 @@ def stale_message(root, path, name) -> str:
 
 
 def add_parser(subparsers) -> None:
+    """``mr-cosim docs`` and ``mr-cosim variables``."""
+    add_variables_parser(subparsers)
     p = subparsers.add_parser(
         "docs", help="check or rewrite the generated blocks of README.md and docs/*.md",
         description="Every figure of README.md and docs/*.md is in a generated block made "
@@ -463,4 +465,24 @@ def _cmd_docs(args) -> int:
         print(f"docs: {len(stale)} stale block(s); mr-cosim docs --write rewrites them")
         return 1
     print("docs: up to date")
+    return 0
+
+
+def add_variables_parser(sub) -> None:
+    """``mr-cosim variables``."""
+    p = sub.add_parser("variables", help="the FMUs' variable tables in Markdown",
+                       description="The variables of each FMU (name, causality, unit, start, "
+                                   "range, description) as Markdown tables, generated from "
+                                   "the slaves' variable tables.")
+    p.add_argument("fmu", nargs="*", help="FMU name(s) (default: all)")
+    p.set_defaults(func=_cmd_variables)
+
+
+def _cmd_variables(args) -> int:
+    names = args.fmu or fmu_names()
+    unknown = [n for n in names if n not in fmu_names()]
+    if unknown:
+        raise UsageError(f"unknown FMU {unknown[0]!r}; the FMUs are {', '.join(fmu_names())}")
+    for name in names:
+        print(f"### {name}\n\n{variable_table(name)}\n")
     return 0

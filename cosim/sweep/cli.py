@@ -87,6 +87,8 @@ def add_parser(subparsers):
                    help="--throughput: time the batch this many times, report the best "
                         "(default 3)")
     p.add_argument("--out", help="output folder (required unless --throughput)")
+    from cosim.figures import add_figure_options
+    add_figure_options(p)
     p.set_defaults(func=_cmd_sweep)
     return p
 
@@ -183,7 +185,8 @@ def _cmd_sweep(args) -> int:
         result = run_sweep(runs, args.system, out, workers=args.workers,
                            scheduler=args.scheduler, retry_failed=args.retry_failed,
                            progress=False if args.no_progress else None,
-                           plots=not args.no_plots, command=_command_line(), metric=metric)
+                           plots=not args.no_plots, command=_command_line(), metric=metric,
+                           format=args.format, dpi=args.dpi)
     except KeyboardInterrupt as exc:  # Interrupted: SIGINT or SIGTERM; cli.main: 130, 143
         res = getattr(exc, "result", None)
         for line in getattr(res, "bad_records", ()):

@@ -29,7 +29,8 @@ def _groups(rows: Sequence[dict]) -> List[tuple]:
 
 
 def write_alpha_report(rows: Sequence[dict], out_dir, metric: str = "body_acc_rms",
-                       scenario: str = "combined", command: str = "") -> Optional[Path]:
+                       scenario: str = "combined", command: str = "", format: str = "png",
+                       dpi: float = 150) -> Optional[Path]:
     """``DIR/alpha_report.md`` (and ``alpha_study.json``, ``alpha_study.png``): the
     optimum of ``metric`` and its uncertainty, per group of the other swept names; the
     other RMS metrics beside it. None when no group has enough runs."""
@@ -91,8 +92,8 @@ def write_alpha_report(rows: Sequence[dict], out_dir, metric: str = "body_acc_rm
               "mean over seeds; the interval resamples the seeds with replacement and takes "
               "the argmin again, so it is on the grid of alphas.", ""]
     from cosim.sweep.plots import alpha_plot
-    png = alpha_plot([s for _, s, _, _ in studies], out_dir / "alpha_study.png")
-    lines += [f"![alpha study]({png.name})", ""]
+    figure = alpha_plot([s for _, s, _, _ in studies], out_dir / "alpha_study", format, dpi)
+    lines += [f"![alpha study]({figure.name})", ""]
     path = out_dir / "alpha_report.md"
     path.write_text("\n".join(lines))
     from cosim.master import finite_only

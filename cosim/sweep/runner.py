@@ -50,7 +50,8 @@ class SweepResult:
 def run_sweep(runs: Sequence[dict], system, out_dir, workers: Optional[int] = None,
               scheduler: Optional[str] = None, client=None, retry_failed: bool = False,
               progress: Optional[bool] = None, plots: bool = True, command: str = "",
-              metric: str = "body_acc_rms", check: bool = True) -> SweepResult:
+              metric: str = "body_acc_rms", check: bool = True, format: str = "png",
+              dpi: float = 150) -> SweepResult:
     """Run the specs that have no record in ``out_dir/cache`` on dask and write the table.
 
     Parameters
@@ -66,6 +67,7 @@ def run_sweep(runs: Sequence[dict], system, out_dir, workers: Optional[int] = No
     progress : progress bar over runs; None: on an interactive terminal
     plots : write the summary plots (and the alpha report when alpha is swept)
     metric : the metric of the alpha report
+    format, dpi : the plots' format ("png", "svg" or "pdf") and resolution
 
     SIGINT and SIGTERM (`cosim.lifecycle.deferred_signals`: noted, then looked at between
     completions, every `cosim.batch.POLL_S`) and a KeyboardInterrupt stop the sweep: the
@@ -76,9 +78,11 @@ def run_sweep(runs: Sequence[dict], system, out_dir, workers: Optional[int] = No
     ``result.bad_records`` and the run computed again.
     """
     check_workers(workers)
+    from cosim.figures import check_dpi, check_format
+    format, dpi = check_format(format), check_dpi(dpi)
     with deferred_signals():
         return _run_sweep(runs, system, out_dir, workers, scheduler, client, retry_failed,
-                          progress, plots, command, metric, check)
+                          progress, plots, command, metric, check, format, dpi)
 
 
 def _stopped(where: str) -> Optional[Interrupted]:
@@ -87,7 +91,7 @@ def _stopped(where: str) -> Optional[Interrupted]:
 
 
 def _run_sweep(runs, system, out_dir, workers, scheduler, client, retry_failed, progress,
-               plots, command, metric, check) -> SweepResult:
+               plots, command, metric, check, format, dpi) -> SweepResult:
     # cosim.batch is built on this package's spec, tasks and cluster: imported when used
     from cosim.batch import Batch, Job
 
@@ -159,9 +163,10 @@ def _run_sweep(runs, system, out_dir, workers, scheduler, client, retry_failed, 
         swept = swept_names(runs)
         from cosim.sweep import plots as sweep_plots
         from cosim.sweep.report import write_alpha_report
-        paths.update(sweep_plots.write_plots(rows, swept, out_dir))
+        paths.update(sweep_plots.write_plots(rows, swept, out_dir, format=format, dpi=dpi))
         if "controller.alpha" in swept and len({r.get("controller.alpha") for r in runs}) >= 3:
-            report = write_alpha_report(rows, out_dir, metric=metric, command=command)
+            report = write_alpha_report(rows, out_dir, metric=metric, command=command,
+                                        format=format, dpi=dpi)
             if report:
                 paths["alpha_report"] = report
     interrupt = _stopped("while the plots were drawn")  # every run is done and written
