@@ -111,7 +111,8 @@ def _fmt(value: float) -> str:
 
 
 def complete_model_description(xml: bytes, variables, guid: str, version: str) -> bytes:
-    """Add units, bounds, output dependencies and InitialUnknowns to pythonfmu's XML."""
+    """Add units, bounds, enumeration types, output dependencies and InitialUnknowns to
+    pythonfmu's XML."""
     root = ET.fromstring(xml)
     root.set("guid", "{%s}" % guid)
     root.set("version", version)
@@ -123,8 +124,13 @@ def complete_model_description(xml: bytes, variables, guid: str, version: str) -
         raise RuntimeError(f"variables declared but not registered: {sorted(missing)}")
 
     used_units = []
+    enumerations = {}  # SimpleType name -> fmi_slave_support.Enumeration, in first use order
     for sv in scalars:
         var = table[sv.get("name")]
+        if var.type == "Enumeration":
+            _enumeration_element(sv, var)
+            enumerations.setdefault(var.enumeration.name, var.enumeration)
+            continue
         typed = sv.find(var.type)
         if typed is None or var.type == "Boolean":
             continue
@@ -145,6 +151,8 @@ def complete_model_description(xml: bytes, variables, guid: str, version: str) -
         ET.SubElement(unit, "BaseUnit", {k: str(v) for k, v in exponents.items()})
     position = list(root).index(root.find("CoSimulation")) + 1
     root.insert(position, units)
+    if enumerations:  # TypeDefinitions follow UnitDefinitions
+        root.insert(position + 1, _type_definitions(enumerations.values(), index))
 
     structure = root.find("ModelStructure")
     for child in list(structure):
@@ -172,6 +180,48 @@ def complete_model_description(xml: bytes, variables, guid: str, version: str) -
         elem.tail = None
     ET.indent(root, space="  ")
     return ET.tostring(root, encoding="UTF-8", xml_declaration=True) + b"\n"
+
+
+def _enumeration_element(sv, var) -> None:
+    """pythonfmu registered the enumeration ``var`` as an Integer (FMI 2.0 accesses an
+    enumeration with fmi2Get/SetInteger): turn its ``<Integer start=.../>`` into
+    ``<Enumeration declaredType=... start=... min=... max=.../>`` (FMI 2.0.4, 2.2.7).
+    min and max are those of the item values, so that an importer that checks only the
+    declared range (the native twin's fmi2SetInteger does) refuses what lies outside."""
+    typed = sv.find("Integer")
+    if typed is None:
+        raise RuntimeError(f"{var.name}: an Enumeration must be registered as an Integer")
+    start = typed.get("start")
+    values = [item.value for item in var.enumeration.items]
+    if start is not None and int(start) not in values:
+        raise RuntimeError(f"{var.name}: start value {start} is not an item of "
+                           f"{var.enumeration.name} ({values})")
+    typed.tag = "Enumeration"
+    typed.attrib.clear()
+    typed.set("declaredType", var.enumeration.name)
+    if start is not None:
+        typed.set("start", start)
+    typed.set("min", str(min(values)))
+    typed.set("max", str(max(values)))
+
+
+def _type_definitions(enumerations, variable_index) -> ET.Element:
+    """``<TypeDefinitions>`` with one ``<SimpleType><Enumeration>`` per enumeration (FMI
+    2.0.4, 2.2.3); a type name must differ from every variable name."""
+    types = ET.Element("TypeDefinitions")
+    for enumeration in enumerations:
+        if enumeration.name in variable_index:
+            raise RuntimeError(f"type name {enumeration.name!r} is the name of a variable")
+        simple = ET.SubElement(types, "SimpleType", name=enumeration.name)
+        if enumeration.description:
+            simple.set("description", enumeration.description)
+        element = ET.SubElement(simple, "Enumeration")
+        for item in enumeration.items:
+            attrs = {"name": item.name, "value": str(item.value)}
+            if item.description:
+                attrs["description"] = item.description
+            ET.SubElement(element, "Item", attrs)
+    return types
 
 
 def build_fmu(spec: FmuSpec, out_dir: Path, force: bool = False,

@@ -136,7 +136,9 @@ def variables_header(model_description: bytes, guid: str, bounds: Optional[dict]
         if not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", name):
             raise ValueError(f"{identifier}: variable name {name!r} is not a C identifier")
         typed = next(iter(sv))
-        type_ = typed.tag
+        # an Enumeration is accessed with fmi2Get/SetInteger (FMI 2.0.4, 2.2.7) and stored
+        # as its item's value; the declared min and max (the item values' range) are checked
+        type_ = "Integer" if typed.tag == "Enumeration" else typed.tag
         start_text = typed.get("start")
         if type_ == "Boolean":
             start = 1.0 if start_text == "true" else 0.0

@@ -140,8 +140,14 @@ ROAD_SYSTEM_CONNECTIONS: Tuple[Connection, ...] = tuple(
 
 # ----------------------------------------------------------------------------- scenarios
 
-#: The controller FMU's ``strategy`` parameter.
-STRATEGIES = {"passive": 0, "skyhook": 1, "combined": 2, "groundhook": 3, "hybrid": 4}
+def _strategies() -> Dict[str, int]:
+    from controller_fmu.suspension_controller import STRATEGY
+    return {item.name: item.value for item in STRATEGY.items}
+
+
+#: The items of the controller FMU's ``strategy`` parameter (an FMI Enumeration), name ->
+#: value, from the FMU's variable table.
+STRATEGIES: Dict[str, int] = _strategies()
 
 
 def _scenario(strategy: str, passive_dampers: bool = False, **extra) -> dict:
@@ -223,6 +229,19 @@ def _generation_tool() -> str:
         return f"mr-suspension-cosim {version('mr-suspension-cosim')}"
     except Exception:  # a source tree that is not installed
         return "mr-suspension-cosim"
+
+
+def _item_name(var, value) -> str:
+    """The name of the item of the Enumeration ``var`` (fmpy's model description) whose
+    value (or name) ``value`` is."""
+    items = {item.name: int(item.value) for item in var.declaredType.items}
+    if isinstance(value, str) and value in items:
+        return value
+    for name, item_value in items.items():
+        if not isinstance(value, (bool, str)) and item_value == value:
+            return name
+    raise ValueError(f"{var.name}: {value!r} is no item of {var.declaredType.name} ("
+                     + ", ".join(f"{n} ({v})" for n, v in items.items()) + ")")
 
 
 def _format(type_: str, value) -> str:
@@ -318,11 +337,13 @@ def _ssd_xml(descriptions: Dict[str, object], flat_road: bool = False,
                                      type=FMU_TYPE, source=f"resources/{fmu}")
         cs = etree.SubElement(component, f"{{{_SSD}}}Connectors")
         for var in descriptions[fmu].modelVariables:
-            if var.causality in _CONNECTOR_KINDS:
+            # no connector for an FMI Enumeration (see _libcosim_binding); a parameter set
+            # sets a variable by name, connector or not (SSP 1.0, libcosim, fmpy, ours)
+            if var.causality in _CONNECTOR_KINDS and var.type != "Enumeration":
                 connector = etree.SubElement(cs, f"{{{_SSD}}}Connector", name=var.name,
                                              kind=var.causality)
                 _type_element(connector, _SSC, var)
-        own = {v: value for (e, v), value in SCENARIOS[DEFAULT_SCENARIO].items() if e == name}
+        own = _libcosim_binding(name, variables[name]) if per_component else {}
         if per_component and own:
             bindings = etree.SubElement(component, f"{{{_SSD}}}ParameterBindings")
             binding = etree.SubElement(bindings, f"{{{_SSD}}}ParameterBinding")
@@ -373,6 +394,43 @@ def _ssd_xml(descriptions: Dict[str, object], flat_road: bool = False,
     return _xml(root)
 
 
+def _libcosim_binding(component: str, variables: dict) -> dict:
+    """The default scenario's values for ``component``, as its inline binding in the SSDs
+    that libcosim reads (`FLAT_ROAD_SSD`, `ROAD_SSP_FILE_NAME`), without the FMI
+    Enumerations.
+
+    The encoding of an enumeration parameter (``controller.strategy``,
+    ``controller.body_input``): SSP 1.0 gives it by item name, ``<ssv:Enumeration
+    value="combined"/>``, and so do the ``resources/<scenario>.ssv`` files, which fmpy's
+    ``read_ssv``, ``mr-cosim validate`` and our master (``cosim.system``) read. libcosim
+    (libcosimpy 0.0.6, checked) cannot take one anywhere: it aborts the whole process
+    ("ssp_parser.cpp: Internal error", ``std::terminate``) on an ``ssv:Enumeration`` value
+    and on an ``ssc:Enumeration`` connector ("Don't know how to handle Enumeration type!"),
+    and drops every FMI 2.0 Enumeration variable from the FMU ("Enumeration variable type
+    not supported ... will be ignored"), so that an ``ssv:Integer`` for it is skipped with
+    "No such variable" (and is a type error for SSP checkers). The bindings libcosim reads
+    therefore leave the enumerations out, and no SSD has a connector for one; libcosim
+    runs them at the FMU's start value, which must then be the default scenario's value
+    (checked here, so that the archive means the same in every master). Our reader takes
+    the binding and the ``.ssv`` of the same name as one set."""
+    own = {}
+    for (element, variable), value in SCENARIOS[DEFAULT_SCENARIO].items():
+        if element != component:
+            continue
+        var = variables[variable]
+        if var.type == "Enumeration":
+            start = var.start
+            if start is None or _item_name(var, int(start)) != _item_name(var, value):
+                raise ValueError(
+                    f"{component}.{variable}: the {DEFAULT_SCENARIO} scenario gives "
+                    f"{_item_name(var, value)!r}, the FMU's start value is {start}; libcosim "
+                    "cannot set an FMI Enumeration, so the default scenario must leave it at "
+                    "its start value")
+            continue
+        own[variable] = value
+    return own
+
+
 def _parameter_set(name: str, values: dict, variables: dict):
     """An ``ssv:ParameterSet`` element; ``values`` maps parameter names (as written) to
     values, ``variables`` the FMU variables that give their types."""
@@ -384,9 +442,12 @@ def _parameter_set(name: str, values: dict, variables: dict):
         root.set("description", SCENARIO_DESCRIPTIONS[name])
     parameters = etree.SubElement(root, f"{{{_SSV}}}Parameters")
     for written, value in values.items():
-        type_ = variables[written].type
+        var = variables[written]
+        type_ = var.type
         p = etree.SubElement(parameters, f"{{{_SSV}}}Parameter", name=written)
-        etree.SubElement(p, f"{{{_SSV}}}{type_}", value=_format(type_, value))
+        # an FMI Enumeration by its item's name, as SSP 1.0 writes it (see _libcosim_binding)
+        text = _item_name(var, value) if type_ == "Enumeration" else _format(type_, value)
+        etree.SubElement(p, f"{{{_SSV}}}{type_}", value=text)
     return root
 
 
@@ -595,12 +656,20 @@ def fmpy_parameter_set(ssp_path, scenario: str = DEFAULT_SCENARIO):
     """A scenario's ``.ssv`` as fmpy's ``simulate_ssp(parameter_set=...)`` needs it.
 
     fmpy's ``read_ssv`` gives every value as a string and ``simulate_ssp`` sets a Boolean
-    as ``value != 0.0``, so the string "false" would become true: the values are converted
-    to Python types here.
+    as ``value != 0.0``, so the string "false" would become true, and an Enumeration as
+    ``int(value)``, which an item name is not: the values are converted to Python types
+    here, an item name to its value (from the archive's FMUs, through `cosim.system`).
     """
     from fmpy.ssp.ssd import read_ssv
+
+    from cosim.system import open_system
     parameter_set = read_ssv(str(ssp_path), resource=f"resources/{scenario}.ssv")
     convert = {"Real": float, "Integer": int, "Boolean": lambda s: s in ("true", "1")}
+    items = {}
+    if any(p.type == "Enumeration" for p in parameter_set.parameters):
+        with open_system(ssp_path, check=False) as system:
+            items = {f"{e}.{v}": value for (e, v), value in
+                     system.parameter_sets[scenario].items()}
     for p in parameter_set.parameters:
-        p.value = convert.get(p.type, str)(p.value)
+        p.value = items[p.name] if p.type == "Enumeration" else convert.get(p.type, str)(p.value)
     return parameter_set

@@ -127,8 +127,11 @@ class System:
         Names of the system's input connectors (fed by the master, e.g. the road).
     parameter_sets : dict
         ``{set name: {(component, variable): value}}``; values are ``float`` (Real),
-        ``int`` (Integer), ``bool`` (Boolean) or ``str``. Every ``.ssv`` in ``resources/``
-        and every set bound in the SSD, keyed by the ``ParameterSet``'s ``name``.
+        ``int`` (Integer; Enumeration: the value of the item an ``ssv:Enumeration`` names),
+        ``bool`` (Boolean) or ``str``. Every ``.ssv`` in ``resources/`` and every set bound
+        in the SSD, keyed by the ``ParameterSet``'s ``name``; a set of the component-level
+        bindings and a file of the same name are one set if they agree where both give a
+        value.
     default_parameter_set : str or None
         Name of the set that the SSD's system-level ``ParameterBinding`` applies.
     ssd_connectors : dict
@@ -389,15 +392,23 @@ def _read(path: Path, root: Path, ssd_file: Path, archive: Optional[Path]) -> Sy
     parameter_sets: Dict[str, ParameterSet] = {}
     origin: Dict[str, str] = {}
     origin_file: Dict[str, Optional[Path]] = {}
+    item_value = _item_values(components)
+    # sets from the component-level bindings, which leave out what libcosim cannot read
+    # (FMI Enumerations, see cosim.ssp): a file of the same name may add to them
+    partial: set = set()
 
     def add(ps, where: str, file: Optional[Path] = None):
         name = ps.name
         if name in parameter_sets and file is not None and origin_file.get(name) == file:
             return  # the same file, bound in the SSD and found in resources/
-        values = {_split_name(p.name): _checked_value(p.type, p.value, p.name, where, problems)
+        values = {_split_name(p.name): _checked_value(p.type, p.value, p.name, where, problems,
+                                                      item_value)
                   for p in ps.parameters}
         if name in parameter_sets:
-            if not _same_values(parameter_sets[name], values):
+            if name in partial and _agree(parameter_sets[name], values):
+                values = {**parameter_sets[name], **values}
+                partial.discard(name)
+            elif not _same_values(parameter_sets[name], values):
                 problems.append(Problem(None, None, f"parameter set name {name!r} is used by "
                                                     f"both {origin[name]} and {where}"))
                 return
@@ -426,12 +437,16 @@ def _read(path: Path, root: Path, ssd_file: Path, archive: Optional[Path]) -> Sy
                     type_, p.find(f"ssv:{type_}", _NS).get("value"),
                     f"{element.get('name')}.{p.get('name')}",
                     f"{ssd_label} (component-level binding of {element.get('name')!r})",
-                    problems)
+                    problems, item_value)
     for name, values in by_component.items():
-        if name in parameter_sets and not _same_values(parameter_sets[name], values):
+        if name in parameter_sets and not _agree(parameter_sets[name], values):
             problems.append(Problem(None, None, f"parameter set name {name!r} is used by the "
                                                 f"component-level bindings and by "
                                                 f"{origin[name]} with other values"))
+        if name in parameter_sets:
+            values = {**parameter_sets[name], **values}
+        else:
+            partial.add(name)
         parameter_sets[name], origin[name] = values, f"{ssd_label} (component bindings)"
         origin_file[name] = None
         if default is None:
@@ -518,11 +533,48 @@ def _split_name(name: str) -> Tuple[Optional[str], str]:
     return (element, rest) if dot else (None, name)
 
 
+def _item_values(components):
+    """A function ``(name, item name, where, problems) -> value`` that gives the value of
+    an ``ssv:Enumeration`` item (SSP 1.0 writes an enumeration parameter by its item's
+    name) from the model description of the component ``name`` (``component.variable``)
+    names; the name itself, for `check_system` to report, when the component, its FMU or
+    the variable is unknown or the variable is not an FMI Enumeration. A name that is no
+    item is a problem that lists the items."""
+    fmus = {c.name: c.fmu for c in components}
+    variables: Dict[str, Optional[dict]] = {}
+
+    def value(name: str, text: str, where: str, problems: List[Problem]) -> Value:
+        element, variable = _split_name(name)
+        if element not in fmus:
+            return text
+        if element not in variables:
+            from fmpy import read_model_description
+            try:
+                md = read_model_description(str(fmus[element]), validate=False)
+                variables[element] = {v.name: v for v in md.modelVariables}
+            except Exception:  # a missing or broken FMU: check_system names it
+                variables[element] = None
+        var = (variables[element] or {}).get(variable)
+        if var is None or var.type != "Enumeration":
+            return text
+        from cosim.params import ParameterError, check_value
+        try:
+            return check_value(var, text.strip(), name)
+        except ParameterError as exc:
+            problems.append(Problem(None, None, f"{where}: parameter {exc}"))
+            return text
+
+    return value
+
+
 def _checked_value(type_: str, text: str, name: str, where: str,
-                   problems: List[Problem]) -> Value:
+                   problems: List[Problem], item_value=None) -> Value:
     """`_value`, and a problem naming the file, the parameter and the value for a Real that
     is not finite (``NaN``, ``INF`` and ``-INF`` are valid xs:double, but no parameter takes
-    them: `cosim.params.check_value` refuses them on every path)."""
+    them: `cosim.params.check_value` refuses them on every path). An Enumeration's item
+    name becomes the item's value through ``item_value`` (`_item_values`)."""
+    if type_ == "Enumeration" and item_value is not None:
+        return item_value(name, text, where, problems)
     value = _value(type_, text)
     if type_ == "Real":
         from types import SimpleNamespace
@@ -536,6 +588,12 @@ def _checked_value(type_: str, text: str, name: str, where: str,
                                                 f"{describe_accepted(var)} (Real) but was "
                                                 f"{text.strip()!r}"))
     return value
+
+
+def _agree(a: ParameterSet, b: ParameterSet) -> bool:
+    """Equal values wherever both sets give one (one set may give more)."""
+    common = a.keys() & b.keys()
+    return _same_values({k: a[k] for k in common}, {k: b[k] for k in common})
 
 
 def _same_values(a: ParameterSet, b: ParameterSet) -> bool:

@@ -36,7 +36,7 @@ from typing import Callable, Iterable, Optional
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Variability, Integer, Real
 from pythonfmu.enums import Fmi2Status
 
-__all__ = ["Var", "declare", "ErrorLatch", "check_finite", "install_fast_real_io", "UNITS"]
+__all__ = ["Var", "Item", "Enumeration", "declare", "ErrorLatch", "check_finite", "install_fast_real_io", "UNITS"]
 
 # Unit definitions used by the project's FMUs, as FMI 2.0 BaseUnit exponents.
 UNITS = {
@@ -62,24 +62,67 @@ UNITS = {
 
 
 @dataclass(frozen=True)
+class Item:
+    """One item of an `Enumeration`: the name a user types, its value, what it means."""
+
+    name: str
+    value: int
+    description: str = ""
+
+    def __post_init__(self):
+        object.__setattr__(self, "value", int(self.value))  # a plain int, not an IntEnum
+
+
+@dataclass(frozen=True)
+class Enumeration:
+    """An FMI 2.0 enumeration type (section 2.2.3: ``<TypeDefinitions><SimpleType
+    name=...><Enumeration><Item .../>``). ``name`` is the SimpleType's name, which the
+    variables of the type give as their ``declaredType``; it must differ from every
+    variable name."""
+
+    name: str
+    items: tuple  # of Item
+    description: str = ""
+
+    def __post_init__(self):
+        names = [i.name for i in self.items]
+        values = [i.value for i in self.items]
+        if not self.items or len(set(names)) != len(names) or len(set(values)) != len(values):
+            raise ValueError(f"enumeration {self.name}: item names and values must be "
+                             f"unique and there must be at least one: {self.items}")
+
+
+@dataclass(frozen=True)
 class Var:
     """One FMI variable of a slave.
 
     ``name`` is both the FMI name and the slave attribute that holds the value.
     ``depends`` lists, for an output, the inputs it depends on directly (feed-through);
     ``None`` means "all inputs", ``()`` means "none" (it depends on states only).
+
+    An ``"Enumeration"`` variable names its type in ``enumeration``. FMI 2.0 accesses an
+    enumeration through ``fmi2GetInteger``/``fmi2SetInteger``, so the slave registers it
+    with pythonfmu (which has no Enumeration class) as an Integer holding the item's value;
+    the build writes the ``Enumeration`` element, its ``declaredType`` and the type
+    definition into ``modelDescription.xml``.
     """
 
     name: str
     causality: str  # "parameter" | "input" | "output" | "local"
     unit: Optional[str] = None
     description: str = ""
-    type: str = "Real"  # "Real" | "Integer" | "Boolean"
+    type: str = "Real"  # "Real" | "Integer" | "Boolean" | "Enumeration"
     variability: Optional[str] = None  # default: fixed for parameters, else continuous/discrete
     min: Optional[float] = None
     max: Optional[float] = None
     nominal: Optional[float] = None
     depends: Optional[tuple] = None
+    enumeration: Optional[Enumeration] = None  # the type of an "Enumeration" variable
+
+    def __post_init__(self):
+        if (self.type == "Enumeration") != (self.enumeration is not None):
+            raise ValueError(f"{self.name}: an Enumeration variable, and only one, names its "
+                             "enumeration type")
 
     @property
     def fmi_variability(self) -> str:
@@ -97,7 +140,8 @@ _CAUSALITY = {
     "local": Fmi2Causality.local,
 }
 _VARIABILITY = {v.name: v for v in Fmi2Variability}
-_TYPES = {"Real": Real, "Integer": Integer, "Boolean": Boolean}
+_TYPES = {"Real": Real, "Integer": Integer, "Boolean": Boolean,
+          "Enumeration": Integer}  # FMI 2.0: an enumeration is an fmi2Integer
 
 
 def declare(slave, table: Iterable[Var], setters: Optional[dict] = None,

@@ -25,17 +25,44 @@ from pythonfmu import DefaultExperiment, Fmi2Slave
 
 from controller_fmu import control_laws as laws
 from controller_fmu import observer as obs
-from controller_fmu._fmi import ErrorLatch, Var, check_finite, declare, install_fast_real_io
+from controller_fmu._fmi import (Enumeration, ErrorLatch, Item, Var, check_finite, declare,
+                                 install_fast_real_io)
 
 CORNERS = ("FL", "FR", "RL", "RR")
 #: The declared min of a parameter that must be > 0 (FMI's min is inclusive): the next
 #: double above 0, so that the declared range is exactly the one the controller enforces.
 _POSITIVE = math.nextafter(0.0, 1.0)
-_STRATEGIES = ", ".join(f"{s.value} {s.name.lower()}" for s in laws.Strategy)
+
+#: The control strategies as an FMI enumeration: ``--set controller.strategy=skyhook``; the
+#: values are the codes of `control_laws.Strategy`, which the FMU holds.
+STRATEGY = Enumeration("Strategy", (
+    Item("passive", laws.Strategy.PASSIVE, "Constant current i_passive at every damper"),
+    Item("skyhook", laws.Strategy.SKYHOOK, "Vertical controller alone: skyhook, eq. (12), at "
+         "every corner"),
+    Item("combined", laws.Strategy.COMBINED, "The paper's controller: skyhook, eq. (12), mixed "
+         "with the attitude controller, eq. (13), by rules (1)-(4) of Sec. IV.B"),
+    Item("groundhook", laws.Strategy.GROUNDHOOK, "Groundhook at every corner (Sec. V.B, "
+         "future work)"),
+    Item("hybrid", laws.Strategy.HYBRID, "Skyhook-groundhook hybrid at every corner, skyhook "
+         "weight gamma (Sec. V.B, future work)"),
+), "Control strategy of the suspension controller")
+#: Where the body accelerometers are, as an FMI enumeration; the values are the codes of
+#: `observer.BodyAccelerationInput`.
+BODY_INPUT = Enumeration("BodyAccelerometers", (
+    Item("centre_of_gravity", obs.BodyAccelerationInput.CG, "Heave, pitch and roll "
+         "accelerations at the centre of gravity (inputs a_g, alpha_theta, alpha_phi)"),
+    Item("corners", obs.BodyAccelerationInput.CORNERS, "Vertical body accelerations above the "
+         "four wheels (inputs a_s_FL, a_s_FR, a_s_RL, a_s_RR)"),
+), "Body accelerometers the state observer reads")
+
+
+def _choices(enumeration):
+    return ", ".join(f"{i.name} ({i.value})" for i in enumeration.items)
+
 
 PARAMETERS = (
-    Var("strategy", "parameter", None, f"Control strategy: {_STRATEGIES}", type="Integer",
-        min=0, max=4),
+    Var("strategy", "parameter", None, f"Control strategy: {_choices(STRATEGY)}",
+        type="Enumeration", enumeration=STRATEGY),
     Var("alpha", "parameter", "1", "Mixing factor of rule (3): vertical I_max with attitude "
         "I_min gives alpha * I_max", min=0.0, max=1.0),
     Var("i_min", "parameter", "A", "Minimum coil current", min=0.0),
@@ -47,9 +74,9 @@ PARAMETERS = (
     Var("use_observer", "parameter", None, "true: estimate velocities and angles from the "
         "accelerometers (Sec. IV.C); false: use the ideal velocity and angle inputs",
         type="Boolean"),
-    Var("body_input", "parameter", None, "Body accelerometers: 0 at the centre of gravity "
-        "(a_g, alpha_theta, alpha_phi), 1 at the four corners (a_s_*)", type="Integer",
-        min=0, max=1),
+    Var("body_input", "parameter", None, "Body accelerometers: centre_of_gravity (0): a_g, "
+        "alpha_theta, alpha_phi; corners (1): a_s_FL, a_s_FR, a_s_RL, a_s_RR",
+        type="Enumeration", enumeration=BODY_INPUT),
     Var("deflection_rate_from_height", "parameter", None, "Observer: deflection rate from the "
         "height sensors (filtered derivative) instead of body minus wheel velocity",
         type="Boolean"),
