@@ -534,16 +534,16 @@ def _split_name(name: str) -> Tuple[Optional[str], str]:
 
 
 def _item_values(components):
-    """A function ``(name, item name, where, problems) -> value`` that gives the value of
-    an ``ssv:Enumeration`` item (SSP 1.0 writes an enumeration parameter by its item's
-    name) from the model description of the component ``name`` (``component.variable``)
-    names; the name itself, for `check_system` to report, when the component, its FMU or
-    the variable is unknown or the variable is not an FMI Enumeration. A name that is no
-    item is a problem that lists the items."""
+    """A function ``(name, text) -> value`` that gives the value of the ``ssv:Enumeration``
+    item ``text`` (SSP 1.0 writes an enumeration parameter by its item's name) from the
+    model description of the component that ``name`` (``component.variable``) names; the
+    text itself when the component, its FMU or the variable is unknown, the variable is no
+    FMI Enumeration or the text no item's name: `check_system` then reports it (a wrong
+    name as a value that is not one of the items, which it lists)."""
     fmus = {c.name: c.fmu for c in components}
     variables: Dict[str, Optional[dict]] = {}
 
-    def value(name: str, text: str, where: str, problems: List[Problem]) -> Value:
+    def value(name: str, text: str) -> Value:
         element, variable = _split_name(name)
         if element not in fmus:
             return text
@@ -560,8 +560,7 @@ def _item_values(components):
         from cosim.params import ParameterError, check_value
         try:
             return check_value(var, text.strip(), name)
-        except ParameterError as exc:
-            problems.append(Problem(None, None, f"{where}: parameter {exc}"))
+        except ParameterError:
             return text
 
     return value
@@ -574,7 +573,7 @@ def _checked_value(type_: str, text: str, name: str, where: str,
     them: `cosim.params.check_value` refuses them on every path). An Enumeration's item
     name becomes the item's value through ``item_value`` (`_item_values`)."""
     if type_ == "Enumeration" and item_value is not None:
-        return item_value(name, text, where, problems)
+        return item_value(name, text)
     value = _value(type_, text)
     if type_ == "Real":
         from types import SimpleNamespace

@@ -86,7 +86,7 @@ def open_loop(fmu: Path, inputs: Dict[str, np.ndarray], parameters: dict, n_step
             var = variables[name]
             if var.type == "Boolean":
                 inst.setBoolean([var.valueReference], [bool(value)])
-            elif var.type == "Integer":
+            elif var.type in ("Integer", "Enumeration"):  # FMI 2.0: an fmi2Integer
                 inst.setInteger([var.valueReference], [int(value)])
             else:
                 inst.setReal([var.valueReference], [float(value)])

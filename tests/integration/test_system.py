@@ -104,10 +104,47 @@ def test_libcosim_runs_the_flat_road_variant_with_the_default_scenario(ssp_folde
     # the default scenario (combined), bound per component in the variant, was applied
     assert obs.last_real_values(vehicle, [v["passive_damping"]]) == [0.0]
     assert obs.last_boolean_values(damper, [d["passive"]]) == [False]
-    assert obs.last_integer_values(controller, [c["strategy"]]) == [2]
+    # libcosim drops FMI 2.0 Enumeration variables ("Enumeration variable type not
+    # supported ... will be ignored"): the variant leaves them out of its bindings and the
+    # controller runs at their start values, the default scenario's (cosim.ssp)
+    assert "strategy" not in c and "body_input" not in c and "alpha" in c
     # flat road, static equilibrium: nothing moves
     z = obs.last_real_values(vehicle, [v[n] for n in ("z_g", "theta", "phi", "z_us_FL")])
     assert np.allclose(z, 0.0, atol=1e-12)
+
+
+def test_the_variant_for_libcosim_binds_no_enumeration(ssp_folder):
+    """libcosim (libcosimpy 0.0.6) aborts the process on an ssv:Enumeration value or an
+    ssc:Enumeration connector: neither may be in the SSDs it reads."""
+    from lxml import etree
+    text = (ssp_folder / FLAT_ROAD_SSD).read_text()
+    assert "Enumeration" not in text and 'name="strategy"' not in text
+    assert "Enumeration" not in (ssp_folder / "SystemStructure.ssd").read_text()
+    # what it binds is the default scenario but the enumerations, the controller's strategy
+    ns = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
+          "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues"}
+    root = etree.parse(str(ssp_folder / FLAT_ROAD_SSD)).getroot()
+    bound = {(c.get("name"), p.get("name"))
+             for c in root.iterfind("ssd:System/ssd:Elements/ssd:Component", ns)
+             for p in c.iterfind(".//ssv:Parameter", ns)}
+    assert bound == set(SCENARIOS["combined"]) - {("controller", "strategy")}
+    # our reader takes the binding and resources/combined.ssv, which has the strategy, as
+    # one set
+    with open_system(ssp_folder / FLAT_ROAD_SSD, check=False) as system:
+        assert system.parameter_sets["combined"] == SCENARIOS["combined"]
+
+
+def test_fmpy_parameter_set_gives_simulate_ssp_the_item_values(ssp_path):
+    from fmpy.ssp.ssd import read_ssv
+
+    from cosim.ssp import fmpy_parameter_set
+    # the file has the item's name; simulate_ssp sets an Enumeration with int(value)
+    raw = {p.name: (p.type, p.value)
+           for p in read_ssv(str(ssp_path), resource="resources/groundhook.ssv").parameters}
+    assert raw["controller.strategy"] == ("Enumeration", "groundhook")
+    converted = {p.name: p.value for p in fmpy_parameter_set(ssp_path, "groundhook").parameters}
+    assert converted["controller.strategy"] == 3  # control_laws.Strategy.GROUNDHOOK
+    assert converted["damper_FL.passive"] is False
 
 
 def test_fmpys_simulate_ssp_runs_the_system(ssp_path):
@@ -127,3 +164,6 @@ def test_fmpys_simulate_ssp_runs_the_system(ssp_path):
     assert passive["vehicle.z_us_FL"][-1] > 0.0  # the wheel rides up the step
     # passive: a viscous damper; combined: the MR damper under control, not the same force
     assert passive["damper_FL.F"][-1] != pytest.approx(combined["damper_FL.F"][-1], rel=1e-3)
+    # the strategy named in the .ssv reaches the FMU: passive commands i_passive (0 A)
+    assert np.all(passive["controller.I_cmd_FL"] == 0.0)
+    assert np.any(combined["controller.I_cmd_FL"] > 0.0)

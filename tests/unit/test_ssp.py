@@ -155,7 +155,9 @@ def test_files_use_the_ssp_prefixes_and_pass_fmpys_schemas(system_dir):
 def test_parameter_sets_carry_the_fmu_types(system_dir):
     text = (system_dir / "resources" / "passive.ssv").read_text()
     assert re.search(r'name="damper_FL.passive">\s*<ssv:Boolean value="true"/>', text)
-    assert re.search(r'name="controller.strategy">\s*<ssv:Integer value="0"/>', text)
+    # an FMI Enumeration by its item's name (SSP 1.0, SystemStructureParameterValues.xsd:
+    # "the value of the parameter as the enumeration item name")
+    assert re.search(r'name="controller.strategy">\s*<ssv:Enumeration value="passive"/>', text)
     assert re.search(r'name="vehicle.passive_damping">\s*<ssv:Real value="0.0"/>', text)
     ssd = (system_dir / "SystemStructure.ssd").read_text()
     assert '<ssd:ParameterBinding source="resources/combined.ssv"/>' in ssd
@@ -166,8 +168,10 @@ def test_connectors_are_those_the_model_descriptions_declare(system_dir):
     with open_system(system_dir) as system:
         for name, fmu in SYSTEM_COMPONENTS.items():
             md = read_model_description(str(system_dir / "resources" / fmu))
+            # no connector for an FMI Enumeration: libcosim aborts on ssc:Enumeration
             expected = {v.name: (v.causality, v.type) for v in md.modelVariables
-                        if v.causality in ("input", "output", "parameter")}
+                        if v.causality in ("input", "output", "parameter")
+                        and v.type != "Enumeration"}
             assert system.ssd_connectors[name] == expected
         assert system.ssd_connectors[None] == {n: ("input", "Real") for n in SYSTEM_INPUTS}
 
@@ -503,23 +507,66 @@ def test_a_parameter_set_that_sets_a_non_parameter_is_named(system_dir):
 
 def test_a_parameter_value_of_the_wrong_type_is_named(system_dir):
     ssv_edit(system_dir, '<ssv:Boolean value="true"/>', '<ssv:Real value="1.0"/>')
-    ssv_edit(system_dir, '<ssv:Integer value="0"/>', '<ssv:Boolean value="false"/>')
+    ssv_edit(system_dir, '<ssv:Enumeration value="passive"/>', '<ssv:Boolean value="false"/>')
     assert problems_of(system_dir) == [
         "damper_FL.passive: in parameter set 'passive': the value must be true or false "
         "(Boolean) but was 1.0",
-        "controller.strategy: in parameter set 'passive': the value must be a whole number in "
-        "[0, 4] (Integer) but was False"]
+        "controller.strategy: in parameter set 'passive': the value must be one of passive "
+        "(0), skyhook (1), combined (2), groundhook (3), hybrid (4) (Enumeration) but was False"]
 
 
 def test_a_parameter_value_out_of_range_is_named(system_dir):
     ssv_edit(system_dir, '<ssv:Real value="0.0"/>', '<ssv:Real value="-3.0"/>')
-    ssv_edit(system_dir, '<ssv:Integer value="2"/>', '<ssv:Integer value="7"/>',
-             scenario="combined")
+    ssv_edit(system_dir, '<ssv:Enumeration value="combined"/>',
+             '<ssv:Enumeration value="sporty"/>', scenario="combined")
+    ssv_edit(system_dir, '<ssv:Enumeration value="skyhook"/>', '<ssv:Integer value="7"/>',
+             scenario="skyhook")
+    items = "passive (0), skyhook (1), combined (2), groundhook (3), hybrid (4)"
     assert problems_of(system_dir) == [  # the bound (default) set comes first
-        "controller.strategy: in parameter set 'combined': the value must be a whole number "
-        "in [0, 4] (Integer) but was 7",
+        f"controller.strategy: in parameter set 'combined': the value must be one of {items} "
+        "(Enumeration) but was 'sporty'",
         "vehicle.passive_damping: in parameter set 'passive': the value must be a finite "
-        "number in [0.0, 1000000.0] (Real) but was -3.0"]
+        "number in [0.0, 1000000.0] (Real) but was -3.0",
+        f"controller.strategy: in parameter set 'skyhook': the value must be one of {items} "
+        "(Enumeration) but was 7"]
+
+
+@pytest.mark.parametrize("text, value", [
+    ('<ssv:Enumeration value="groundhook"/>', 3),  # SSP 1.0: the item's name
+    ('<ssv:Enumeration value=" hybrid "/>', 4),
+    ('<ssv:Integer value="1"/>', 1)])  # fmi2SetInteger's value, which other writers give
+def test_an_enumeration_parameter_is_read_as_its_items_value(system_dir, text, value):
+    # the item values of the paper's strategies, as control_laws.Strategy numbers them
+    ssv_edit(system_dir, '<ssv:Enumeration value="skyhook"/>', text, scenario="skyhook")
+    with open_system(system_dir) as system:
+        assert system.parameter_sets["skyhook"][("controller", "strategy")] == value
+        assert system.parameter_sets["passive"][("controller", "strategy")] == 0
+
+
+def test_a_component_binding_and_a_file_of_its_name_are_one_set_if_they_agree(system_dir):
+    # FlatRoad.ssd binds the default scenario per component but the FMI Enumerations (the
+    # controller's strategy, which libcosim cannot set); resources/combined.ssv has them
+    with open_system(system_dir / FLAT_ROAD_SSD, check=False) as system:
+        assert system.parameter_sets["combined"] == SCENARIOS["combined"]
+        assert system.default_parameter_set == "combined"
+    # a value the two give differently is still a conflict, named with both origins
+    edit(system_dir, '<ssv:Real value="0.0"/>', '<ssv:Real value="5.0"/>', file=FLAT_ROAD_SSD)
+    with pytest.raises(SystemDescriptionError, match=r"parameter set name 'combined' is used "
+                                                     r"by both FlatRoad\.ssd \(component "
+                                                     r"bindings\) and resources/combined\.ssv"):
+        with open_system(system_dir / FLAT_ROAD_SSD, check=False):
+            pass
+
+
+def test_the_default_scenario_must_leave_an_enumeration_at_its_start_for_libcosim(
+        fmu_dir, tmp_path, monkeypatch):
+    combined = {**SCENARIOS["combined"], ("controller", "strategy"): 1}
+    monkeypatch.setitem(ssp.SCENARIOS, "combined", combined)
+    with pytest.raises(ValueError, match=r"controller\.strategy: the combined scenario gives "
+                                         r"'skyhook', the FMU's start value is 2; libcosim "
+                                         r"cannot set an FMI Enumeration"):
+        write_system_ssp(fmu_dir, tmp_path / "FullVehicle.ssp")
+    assert not (tmp_path / "FullVehicle.ssp").exists()
 
 
 def test_a_parameter_without_a_component_is_named(system_dir):
