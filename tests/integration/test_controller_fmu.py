@@ -64,6 +64,34 @@ def test_strategies(fmu_dir, strategy, expected):
         inst.close()
 
 
+@pytest.mark.parametrize("item, reads, ignores", [
+    ("centre_of_gravity", "alpha_theta", "a_s_FL"), ("corners", "a_s_FL", "alpha_theta")])
+def test_body_input_items_choose_the_accelerometers_they_name(fmu_dir, item, reads, ignores):
+    """The body_input Enumeration, set with fmi2SetInteger as FMI 2.0 sets one, by the value
+    of the item its model description gives: centre_of_gravity reads a_g, alpha_theta and
+    alpha_phi; corners reads a_s_FL .. a_s_RR."""
+    from fmpy import read_model_description
+    md = read_model_description(str(fmu_dir / CONTROLLER))
+    var = next(v for v in md.modelVariables if v.name == "body_input")
+    value = next(int(i.value) for i in var.declaredType.items if i.name == item)
+
+    def pitch_after(**acc):
+        inst = _init(_controller(fmu_dir, body_input=value))
+        try:
+            inst.set(**acc)
+            for k in range(20):
+                inst.slave.doStep(k * 0.001, 0.001)
+            return inst.get("theta_used")[0]
+        finally:
+            inst.close()
+    # a nose-down pitch acceleration, as the CG sensor and as the front corners see it
+    # (a_s = a_g + l_f * alpha_theta at the front, sign of eq. 2)
+    seen = {"alpha_theta": dict(alpha_theta=-1.0),
+            "a_s_FL": dict(a_s_FL=-1.2, a_s_FR=-1.2, a_s_RL=1.5, a_s_RR=1.5)}
+    assert pitch_after(**seen[reads]) < 0.0  # integrated into a nose-down angle
+    assert pitch_after(**seen[ignores]) == 0.0  # the other sensors are not read
+
+
 def test_outputs_are_held_between_samples(fmu_dir):
     # skyhook off for v_s = -0.1, v_us = -0.2 (-0.1 * 0.1 < 0), on for v_s = 0.1, v_us = 0
     inst = _controller(fmu_dir, use_observer=False, strategy=1, sample_period=0.01)

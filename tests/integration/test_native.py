@@ -59,6 +59,8 @@ def _tree(path):
 
 def _canonical(element):
     """An element and its children as nested tuples (tag, sorted attributes, children)."""
+    if element is None:  # not there (no TypeDefinitions but in the controller)
+        return None
     return (element.tag, tuple(sorted(element.attrib.items())),
             tuple(_canonical(child) for child in element))
 
@@ -70,8 +72,11 @@ def test_the_interface_is_the_python_twins(native_dir, fmu_dir, name):
     min/max, start values, descriptions), units, model structure, default experiment and
     model attributes are the same; only how the FMU is built and loaded differs."""
     native, python = _tree(_fmu(native_dir, name)), _tree(fmu_dir / f"{name}.fmu")
-    for tag in ("ModelVariables", "UnitDefinitions", "ModelStructure", "DefaultExperiment"):
+    for tag in ("ModelVariables", "UnitDefinitions", "TypeDefinitions", "ModelStructure",
+                "DefaultExperiment"):
         assert _canonical(native.find(tag)) == _canonical(python.find(tag)), tag
+    # the controller's strategy and body_input are Enumerations, declared in both
+    assert (native.find("TypeDefinitions") is not None) == (name == "SuspensionController")
     for attr in ("fmiVersion", "modelName", "description", "author", "license", "version",
                  "variableNamingConvention"):
         assert native.get(attr) == python.get(attr), attr
@@ -289,6 +294,32 @@ def test_the_controllers_cross_checks_give_the_python_twins_messages(native_dir)
             assert inst.last() == str(python.value)
         finally:
             inst.close()
+
+
+@needs_cc
+def test_the_controllers_enumerations_are_set_as_integers_within_their_items(native_dir):
+    """FMI 2.0.4, 2.2.7: an Enumeration is set and got with fmi2SetInteger/fmi2GetInteger;
+    the twin refuses a value outside its items' range when it is set, and a Real."""
+    inst = Raw(_fmu(native_dir, "SuspensionController"))
+    try:
+        md = {v.name: v for v in inst.md.modelVariables}
+        assert md["strategy"].type == "Enumeration"
+        for item in md["strategy"].declaredType.items:
+            assert inst.set_int("strategy", int(item.value)) == OK
+        assert inst.set_int("strategy", 5) == ERROR  # items 0 (passive) .. 4 (hybrid)
+        assert inst.last() == "fmi2SetInteger: strategy must be in [0, 4] but was 5"
+        assert inst.set_int("body_input", -1) == ERROR
+        assert inst.last() == "fmi2SetInteger: body_input must be in [0, 1] but was -1"
+        assert inst.set_real("strategy", 1.0) == ERROR
+        assert "strategy (value reference 0) is a Integer variable, not a Real" in inst.last()
+        assert inst.set_int("strategy", 1) == OK and inst.set_int("body_input", 1) == OK
+        assert inst.init() == OK
+        out = (ctypes.c_int * 2)()
+        vrs = (ctypes.c_uint * 2)(inst.vr["strategy"], inst.vr["body_input"])
+        assert inst.dll.fmi2GetInteger(inst.c, vrs, 2, out) == OK
+        assert list(out) == [1, 1]  # skyhook, corners
+    finally:
+        inst.close()
 
 
 @needs_cc
