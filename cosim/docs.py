@@ -9,6 +9,7 @@ import importlib
 import math
 
 from cosim.build import FMUS
+from fmi_slave_support import item_list
 
 
 def _slave_class(spec):
@@ -16,7 +17,8 @@ def _slave_class(spec):
 
 
 def variable_table(class_name: str) -> str:
-    """Markdown table: name, causality, unit, start, range, description."""
+    """Markdown table: name, causality, unit, start, range (an enumeration: its items),
+    description."""
     spec = next(s for s in FMUS if s.class_name == class_name)
     cls = _slave_class(spec)
     instance = cls(instance_name="docs")
@@ -28,7 +30,11 @@ def variable_table(class_name: str) -> str:
         if var.causality in ("parameter", "input"):
             value = registered[var.name].getter()
             start = str(value).lower() if isinstance(value, bool) else f"{float(value):g}"
-        if var.min is not None or var.max is not None:
+        if var.enumeration is not None:  # the items, by name (what --set takes) and value
+            start = next(f"{i.name} ({i.value})" for i in var.enumeration.items
+                         if i.value == value)
+            span = item_list(var.enumeration)
+        elif var.min is not None or var.max is not None:
             # a min of the next double above 0 declares "> 0" (FMI's min is inclusive)
             above_zero = var.min is not None and var.min == math.nextafter(0.0, 1.0)
             lo = "" if var.min is None else ("0" if above_zero else f"{var.min:g}")

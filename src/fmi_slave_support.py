@@ -36,7 +36,7 @@ from typing import Callable, Iterable, Optional
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Variability, Integer, Real
 from pythonfmu.enums import Fmi2Status
 
-__all__ = ["Var", "Item", "Enumeration", "declare", "ErrorLatch", "check_finite", "install_fast_real_io", "UNITS"]
+__all__ = ["Var", "Item", "Enumeration", "item_list", "declare", "ErrorLatch", "check_finite", "install_fast_real_io", "UNITS"]
 
 # Unit definitions used by the project's FMUs, as FMI 2.0 BaseUnit exponents.
 UNITS = {
@@ -90,6 +90,11 @@ class Enumeration:
         if not self.items or len(set(names)) != len(names) or len(set(values)) != len(values):
             raise ValueError(f"enumeration {self.name}: item names and values must be "
                              f"unique and there must be at least one: {self.items}")
+
+
+def item_list(enumeration: Enumeration) -> str:
+    """``"passive (0), skyhook (1), ..."``: the items of ``enumeration`` in words."""
+    return ", ".join(f"{item.name} ({item.value})" for item in enumeration.items)
 
 
 @dataclass(frozen=True)
@@ -148,13 +153,16 @@ def declare(slave, table: Iterable[Var], setters: Optional[dict] = None,
             getters: Optional[dict] = None) -> None:
     """Register every variable of ``table`` on ``slave`` with explicit causality and variability.
 
-    The description carries the unit too (``"... [m/s]"``) so that tools that show only
-    the description still see it; the XML ``unit`` attribute is added at build time.
+    The description carries the unit too (``"... [m/s]"``), and an enumeration's items
+    (``"...: passive (0), skyhook (1)"``), so that tools that show only the description
+    still see them; the XML ``unit`` attribute and enumeration type are added at build time.
     """
     setters = setters or {}
     getters = getters or {}
     for var in table:
         description = f"{var.description} [{var.unit}]" if var.unit else var.description
+        if var.enumeration is not None:
+            description += ": " + item_list(var.enumeration)
         kind = _TYPES[var.type]
         slave.register_variable(
             kind(

@@ -56,13 +56,9 @@ BODY_INPUT = Enumeration("BodyAccelerometers", (
 ), "Body accelerometers the state observer reads")
 
 
-def _choices(enumeration):
-    return ", ".join(f"{i.name} ({i.value})" for i in enumeration.items)
-
-
 PARAMETERS = (
-    Var("strategy", "parameter", None, f"Control strategy: {_choices(STRATEGY)}",
-        type="Enumeration", enumeration=STRATEGY),
+    Var("strategy", "parameter", None, "Control strategy", type="Enumeration",
+        enumeration=STRATEGY),
     Var("alpha", "parameter", "1", "Mixing factor of rule (3): vertical I_max with attitude "
         "I_min gives alpha * I_max", min=0.0, max=1.0),
     Var("i_min", "parameter", "A", "Minimum coil current", min=0.0),
@@ -74,8 +70,8 @@ PARAMETERS = (
     Var("use_observer", "parameter", None, "true: estimate velocities and angles from the "
         "accelerometers (Sec. IV.C); false: use the ideal velocity and angle inputs",
         type="Boolean"),
-    Var("body_input", "parameter", None, "Body accelerometers: centre_of_gravity (0): a_g, "
-        "alpha_theta, alpha_phi; corners (1): a_s_FL, a_s_FR, a_s_RL, a_s_RR",
+    Var("body_input", "parameter", None, "Body accelerometers the observer reads: at the "
+        "centre of gravity (a_g, alpha_theta, alpha_phi) or above the wheels (a_s_*)",
         type="Enumeration", enumeration=BODY_INPUT),
     Var("deflection_rate_from_height", "parameter", None, "Observer: deflection rate from the "
         "height sensors (filtered derivative) instead of body minus wheel velocity",
