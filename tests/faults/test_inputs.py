@@ -466,3 +466,154 @@ def test_the_memory_limit_is_settable(system_ssp, monkeypatch):
     with pytest.raises(ValueError, match=r"MRSC_MAX_MEMORY_BYTES must be a size in bytes > 0 "
                                          r".* but was '-3'"):
         run(system_ssp, duration=0.1)
+
+
+# ----------------------------------------------------------------------------- choices by name
+
+#: The controller's choices as FMI 2.0 Enumerations: item names and the codes of
+#: control_laws.Strategy and observer.BodyAccelerationInput (the paper's strategies, Sec. IV
+#: and V.B; the accelerometers of Sec. IV.C)
+STRATEGY_ITEMS = "passive (0), skyhook (1), combined (2), groundhook (3), hybrid (4)"
+BODY_ITEMS = "centre_of_gravity (0), corners (1)"
+SHORT = dict(duration=0.05, step=0.001)
+
+
+def _refusal(name, items, shown):
+    return f"{name} must be one of {items} (Enumeration) but was {shown}"
+
+
+def _same_run(a, b):
+    import numpy as np
+    da, db = a.data(), b.data()
+    assert set(da) == set(db)
+    for key in da:
+        np.testing.assert_array_equal(np.asarray(da[key]), np.asarray(db[key]), err_msg=key)
+
+
+def test_the_cli_sets_the_controllers_choices_by_name(system_ssp, tmp_path, own_tmp):
+    out = tmp_path / "D"
+    ok = mr_cosim("run", "--system", system_ssp, "--duration", 0.05, "--out", out, "--no-plot",
+                  "--set", "controller.strategy=skyhook", "controller.body_input=corners",
+                  tmpdir=own_tmp)
+    _, err = ok.communicate(timeout=120)
+    assert ok.returncode == 0, err
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "ok"
+    assert summary["settings"]["parameters"] == {"controller.strategy": "skyhook",
+                                                 "controller.body_input": "corners"}
+    assert _left(own_tmp) == []
+
+
+@pytest.mark.parametrize("name, text, items", [
+    ("controller.strategy", "sky_hook", STRATEGY_ITEMS),
+    ("controller.strategy", "true", STRATEGY_ITEMS),  # issue 13: ran skyhook
+    ("controller.strategy", "2.5", STRATEGY_ITEMS),  # issue 13: ran as 2
+    ("controller.strategy", "Combined", STRATEGY_ITEMS),  # FMI names are case-sensitive
+    ("controller.strategy", "7", STRATEGY_ITEMS),
+    ("controller.body_input", "cg", BODY_ITEMS)])
+def test_the_cli_refuses_a_wrong_name_and_lists_the_items(system_ssp, tmp_path, own_tmp, name,
+                                                          text, items):
+    out = tmp_path / "D"
+    refused = mr_cosim("run", "--system", system_ssp, "--duration", 0.05, "--out", out,
+                       "--no-plot", "--set", f"{name}={text}", tmpdir=own_tmp)
+    _, err = refused.communicate(timeout=120)
+    assert refused.returncode == 2
+    shown = repr(int(text)) if text == "7" else repr(text)
+    assert f"mr-cosim run: error: {_refusal(name, items, shown)}" in err, err
+    assert "Traceback" not in err
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "refused" and name in summary["error"]
+    assert _left(own_tmp) == []
+
+
+def test_the_api_takes_an_items_name_or_its_value_for_the_same_run(system_ssp):
+    from cosim.master import run
+    # the skyhook scenario is the combined one with the skyhook strategy (cosim.ssp)
+    by_scenario = run(system_ssp, scenario="skyhook", **SHORT)
+    by_name = run(system_ssp, scenario="combined", parameters={"controller.strategy": "skyhook"},
+                  **SHORT)
+    by_value = run(system_ssp, scenario="combined", parameters={"controller.strategy": 1},
+                   **SHORT)
+    _same_run(by_scenario, by_name)
+    _same_run(by_name, by_value)
+    corners = run(system_ssp, parameters={"controller.body_input": "corners"}, **SHORT)
+    _same_run(corners, run(system_ssp, parameters={"controller.body_input": 1}, **SHORT))
+
+
+@pytest.mark.parametrize("name, value, items", [
+    ("controller.strategy", "sky hook", STRATEGY_ITEMS),
+    ("controller.strategy", True, STRATEGY_ITEMS),
+    ("controller.strategy", 2.5, STRATEGY_ITEMS),
+    ("controller.strategy", 5, STRATEGY_ITEMS),
+    ("controller.body_input", "CORNERS", BODY_ITEMS)])
+def test_the_api_refuses_a_wrong_name_with_a_parameter_error_listing_the_items(
+        system_ssp, name, value, items):
+    from cosim.master import run
+    from cosim.params import ParameterError
+    with pytest.raises(ParameterError) as caught:
+        run(system_ssp, parameters={name: value}, **SHORT)
+    assert str(caught.value) == _refusal(name, items, repr(value))
+
+
+def _ssv_strategy(system_ssp, tmp_path, scenario, item):
+    def rewrite(data: bytes) -> bytes:
+        text, n = re.subn(r'(<ssv:Parameter name="controller\.strategy">\s*'
+                          r'<ssv:Enumeration value=")[^"]*(")', rf"\g<1>{item}\g<2>",
+                          data.decode())
+        assert n == 1
+        return text.encode()
+    return _copy_zip(system_ssp, tmp_path / f"{scenario}-{item}.ssp",
+                     replace={f"resources/{scenario}.ssv": rewrite})
+
+
+def test_an_ssv_gives_the_strategy_by_its_items_name(system_ssp, tmp_path):
+    from cosim.master import run
+    assert '<ssv:Enumeration value="hybrid"/>' in zipfile.ZipFile(system_ssp).read(
+        "resources/hybrid.ssv").decode()  # as SSP 1.0 writes an enumeration
+    edited = _ssv_strategy(system_ssp, tmp_path, "skyhook", "groundhook")
+    _same_run(run(edited, scenario="skyhook", **SHORT),
+              run(system_ssp, scenario="groundhook", **SHORT))
+
+
+def test_an_ssv_with_a_wrong_name_is_refused_with_the_items(system_ssp, tmp_path, own_tmp):
+    from cosim.master import run
+    from cosim.system import SystemDescriptionError
+    edited = _ssv_strategy(system_ssp, tmp_path, "hybrid", "hybrd")
+    with pytest.raises(SystemDescriptionError) as caught:
+        run(edited, scenario="combined", **SHORT)  # every set is checked, not just the one run
+    assert ("controller.strategy: in parameter set 'hybrid': "
+            + _refusal("the value", STRATEGY_ITEMS, "'hybrd'")) in str(caught.value)
+    refused = mr_cosim("run", "--system", edited, "--duration", 0.05, "--out", tmp_path / "D",
+                       "--no-plot", tmpdir=own_tmp)
+    _, err = refused.communicate(timeout=120)
+    assert refused.returncode != 0 and "Traceback" not in err
+    assert _refusal("the value", STRATEGY_ITEMS, "'hybrd'") in err, err
+    assert _left(own_tmp) == []
+
+
+def test_a_sweep_specification_takes_the_names(system_ssp, tmp_path):
+    from cosim.sweep import expand, load_config, run_one
+    spec = tmp_path / "sweep.toml"
+    spec.write_text('duration = 0.05\nstrategy = ["passive", "skyhook"]\n'
+                    '[controller]\nbody_input = "corners"\n')
+    runs = expand(load_config(spec)["dimensions"])
+    assert [(r["controller.strategy"], r["controller.body_input"]) for r in runs] == [
+        (0, "corners"), (1, "corners")]
+    records = [run_one(r, system_ssp) for r in runs]
+    assert [r["status"] for r in records] == ["ok", "ok"], records
+    assert records[0]["metrics"] != records[1]["metrics"]
+
+
+def test_a_sweep_specification_with_a_wrong_name_names_the_items(system_ssp, tmp_path):
+    from cosim.sweep import expand, load_config, run_one
+    spec = tmp_path / "sweep.toml"
+    spec.write_text('duration = 0.05\nstrategy = ["skyhok"]\n')
+    with pytest.raises(ValueError, match=r"strategy 'skyhok': use one of passive, skyhook, "
+                                         r"combined, groundhook, hybrid"):
+        expand(load_config(spec)["dimensions"])
+    spec.write_text('duration = 0.05\n"controller.body_input" = ["corner"]\n')
+    (bad,) = expand(load_config(spec)["dimensions"])
+    record = run_one(bad, system_ssp)  # a refused value is a failed run, recorded
+    assert record["status"] == "failed"
+    assert record["error"] == "ParameterError: " + _refusal("controller.body_input", BODY_ITEMS,
+                                                            "'corner'")

@@ -55,7 +55,8 @@ def test_a_run_refused_before_it_starts_does_not_leave_an_earlier_ok(system_ssp,
                        "--set", "controller.strategy=2.5")
     _, err = refused.communicate(timeout=120)
     assert refused.returncode == 2
-    assert "controller.strategy must be a whole number in [0, 4] (Integer) but was '2.5'" in err
+    assert ("controller.strategy must be one of passive (0), skyhook (1), combined (2), "
+            "groundhook (3), hybrid (4) (Enumeration) but was '2.5'") in err
     summary = json.loads((out / "summary.json").read_text())
     assert summary["status"] == "refused" and "controller.strategy" in summary["error"]
 
