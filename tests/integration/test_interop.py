@@ -220,7 +220,10 @@ def test_the_self_contained_archive_is_valid_ssp_and_checks_clean(road_ssp, road
                 assert ps.name == DEFAULT_SCENARIO
                 bound.update({(element.name, p.name): convert[p.type](p.value)
                               for p in ps.parameters})
-    want = SCENARIOS[DEFAULT_SCENARIO]
+    # but the FMI Enumeration controller.strategy: libcosim aborts on an ssv:Enumeration and
+    # cannot set the variable, which stays at its start value, the default's (cosim.ssp)
+    want = {k: v for k, v in SCENARIOS[DEFAULT_SCENARIO].items()
+            if k != ("controller", "strategy")}
     assert bound == want and all(type(bound[k]) is type(v) for k, v in want.items())
     for name in SCENARIOS:  # every scenario, with system-level names, for simulate_ssp
         assert len(read_ssv(str(road_ssp), resource=f"resources/{name}.ssv").parameters) \
