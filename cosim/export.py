@@ -349,7 +349,10 @@ def export_system(out, system=None, scenario: Optional[str] = "combined",
                     value = values.get((comp.name, v.name), v.start)
                     if value is None:
                         continue  # no start value to give it (FMI requires one)
-                    var = ModelVariable(name=f"{comp.name}.{v.name}", type=v.type,
+                    # an FMI Enumeration (controller.strategy) as the Integer it is set
+                    # with: the container declares no types, its library maps no Enumeration
+                    type_ = "Integer" if v.type == "Enumeration" else v.type
+                    var = ModelVariable(name=f"{comp.name}.{v.name}", type=type_,
                                         causality="parameter",
                                         variability=v.variability or "fixed",
                                         description=v.description,
