@@ -608,6 +608,14 @@ XML_DEFECTS = [
     ("enumeration-start-no-item", [("  <LogCategories>", _ENUM),
                                    ("  </ModelVariables>", _MODE.format(start=3))],
      "ranges", 'start=3 is no item of Enumeration "Mode" (items: slow=1, fast=2)'),
+    # FMI 2.0.4 2.2.3: "The values of the items must be unique"
+    ("enumeration-item-values-not-unique", [("  <LogCategories>", _ENUM.replace(
+        '"fast" value="2"', '"fast" value="1"')), ("  </ModelVariables>", _MODE.format(start=1))],
+     "types", 'Enumeration "Mode": items "slow" and "fast" (line {line}) have the same value 1'),
+    ("enumeration-without-declared-type", [("  <LogCategories>", _ENUM),
+                                           ("  </ModelVariables>", _MODE.format(start=1)
+                                            .replace('declaredType="Mode" ', ""))],
+     "types", '"mode" (line {line}): an Enumeration variable needs a declaredType'),
     ("declared-type-undefined", [("  <LogCategories>", _ENUM),
                                  ("  </ModelVariables>", _MODE.format(start=1)
                                   .replace('"Mode"', '"Speed"'))],
@@ -835,8 +843,8 @@ def test_an_ssp_with_a_defect_in_each_check(system_ssp, tmp_path, private_tmp):
            '<ssd:Connection startConnector="road_FL" endElement="vehicle" '
            'endConnector="road_XX"/>'))
     _edit(folder / "resources" / "combined.ssv",
-          # SuspensionController.strategy: Integer, max 4
-          ('<ssv:Integer value="2"/>', '<ssv:Integer value="9"/>'),
+          # SuspensionController.strategy: an Enumeration, passive .. hybrid
+          ('<ssv:Enumeration value="combined"/>', '<ssv:Enumeration value="sporty"/>'),
           # MRDamper.passive is a Boolean
           ('<ssv:Parameter name="damper_FL.passive">\n      <ssv:Boolean value="false"/>',
            '<ssv:Parameter name="damper_FL.passive">\n      <ssv:Real value="0"/>'),
@@ -854,7 +862,8 @@ def test_an_ssp_with_a_defect_in_each_check(system_ssp, tmp_path, private_tmp):
     assert "did you mean 'sprung_mass'?" in checks["connectors"]["message"]
     assert "'vehicle' declares no connector 'road_XX'" in checks["connections"]["message"]
     bindings = checks["parameter bindings"]["message"]
-    assert "strategy must be <= 4 but was 9" in bindings
+    assert ("'sporty' is no item of Strategy (passive, skyhook, combined, groundhook, "
+            "hybrid)") in bindings
     assert "a Real value for 'passive', a Boolean variable" in bindings
     assert "unit 'N.s/m' is not defined in the Units of its file" in bindings
     assert checks["unmatched parameters"]["severity"] == "warning"
