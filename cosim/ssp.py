@@ -141,12 +141,14 @@ ROAD_SYSTEM_CONNECTIONS: Tuple[Connection, ...] = tuple(
 # ----------------------------------------------------------------------------- scenarios
 
 def _strategies() -> Dict[str, int]:
-    from controller_fmu.suspension_controller import STRATEGY
-    return {item.name: item.value for item in STRATEGY.items}
+    # the items of SuspensionController.STRATEGY, without importing the slave (and
+    # pythonfmu) into the master's process
+    from controller_fmu.control_laws import Strategy
+    return {s.name.lower(): int(s) for s in Strategy}
 
 
 #: The items of the controller FMU's ``strategy`` parameter (an FMI Enumeration), name ->
-#: value, from the FMU's variable table.
+#: value: the members of ``control_laws.Strategy`` in lower case, as the FMU names them.
 STRATEGIES: Dict[str, int] = _strategies()
 
 

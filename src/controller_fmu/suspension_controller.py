@@ -34,18 +34,20 @@ CORNERS = ("FL", "FR", "RL", "RR")
 _POSITIVE = math.nextafter(0.0, 1.0)
 
 #: The control strategies as an FMI enumeration: ``--set controller.strategy=skyhook``; the
-#: values are the codes of `control_laws.Strategy`, which the FMU holds.
-STRATEGY = Enumeration("Strategy", (
-    Item("passive", laws.Strategy.PASSIVE, "Constant current i_passive at every damper"),
-    Item("skyhook", laws.Strategy.SKYHOOK, "Vertical controller alone: skyhook, eq. (12), at "
-         "every corner"),
-    Item("combined", laws.Strategy.COMBINED, "The paper's controller: skyhook, eq. (12), mixed "
-         "with the attitude controller, eq. (13), by rules (1)-(4) of Sec. IV.B"),
-    Item("groundhook", laws.Strategy.GROUNDHOOK, "Groundhook at every corner (Sec. V.B, "
-         "future work)"),
-    Item("hybrid", laws.Strategy.HYBRID, "Skyhook-groundhook hybrid at every corner, skyhook "
-         "weight gamma (Sec. V.B, future work)"),
-), "Control strategy of the suspension controller")
+#: items are the members of `control_laws.Strategy`, named in lower case, with its codes,
+#: which the FMU holds.
+_STRATEGY_MEANINGS = {
+    laws.Strategy.PASSIVE: "Constant current i_passive at every damper",
+    laws.Strategy.SKYHOOK: "Vertical controller alone: skyhook, eq. (12), at every corner",
+    laws.Strategy.COMBINED: "The paper's controller: skyhook, eq. (12), mixed with the "
+                            "attitude controller, eq. (13), by rules (1)-(4) of Sec. IV.B",
+    laws.Strategy.GROUNDHOOK: "Groundhook at every corner (Sec. V.B, future work)",
+    laws.Strategy.HYBRID: "Skyhook-groundhook hybrid at every corner, skyhook weight gamma "
+                          "(Sec. V.B, future work)",
+}
+STRATEGY = Enumeration("Strategy", tuple(
+    Item(s.name.lower(), s, _STRATEGY_MEANINGS[s]) for s in laws.Strategy),
+    "Control strategy of the suspension controller")
 #: Where the body accelerometers are, as an FMI enumeration; the values are the codes of
 #: `observer.BodyAccelerationInput`.
 BODY_INPUT = Enumeration("BodyAccelerometers", (

@@ -102,6 +102,13 @@ def test_each_scenario_sets_strategy_dampers_and_no_double_damping(name, strateg
     assert DEFAULT_SCENARIO == "combined"
 
 
+def test_the_strategy_names_are_the_controller_fmus_items(fmu_dir):
+    from fmpy import read_model_description
+    md = read_model_description(str(fmu_dir / "SuspensionController.fmu"))
+    strategy = next(v for v in md.modelVariables if v.name == "strategy")
+    assert {i.name: int(i.value) for i in strategy.declaredType.items} == STRATEGIES
+
+
 # --------------------------------------------------------------------------- writing
 
 
