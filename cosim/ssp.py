@@ -179,12 +179,12 @@ SCENARIOS: Dict[str, Dict[Tuple[str, str], object]] = {
 
 SCENARIO_DESCRIPTIONS: Dict[str, str] = {
     "passive": "Passive baseline: every damper a plain viscous damper (passive_damping of "
-               "the MRDamper FMU, 1800 N*s/m by default); controller strategy 0",
-    "skyhook": "MR dampers with skyhook control (strategy 1)",
+               "the MRDamper FMU, 1800 N*s/m by default); controller strategy passive",
+    "skyhook": "MR dampers with skyhook control (strategy skyhook)",
     "combined": "MR dampers with the paper's combined vertical and attitude control "
-                "(strategy 2)",
-    "groundhook": "MR dampers with groundhook control (strategy 3)",
-    "hybrid": "MR dampers with hybrid skyhook-groundhook control (strategy 4)",
+                "(strategy combined)",
+    "groundhook": "MR dampers with groundhook control (strategy groundhook)",
+    "hybrid": "MR dampers with hybrid skyhook-groundhook control (strategy hybrid)",
 }
 
 #: The scenario the SSD binds, so that any SSP master gets a consistent system.

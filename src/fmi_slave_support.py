@@ -36,7 +36,8 @@ from typing import Callable, Iterable, Optional
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Variability, Integer, Real
 from pythonfmu.enums import Fmi2Status
 
-__all__ = ["Var", "Item", "Enumeration", "item_list", "declare", "ErrorLatch", "check_finite", "install_fast_real_io", "UNITS"]
+__all__ = ["Var", "Item", "Enumeration", "item_list", "declare", "ErrorLatch", "check_finite",
+           "install_fast_real_io", "UNITS"]
 
 # Unit definitions used by the project's FMUs, as FMI 2.0 BaseUnit exponents.
 UNITS = {
