@@ -25,17 +25,42 @@ from pythonfmu import DefaultExperiment, Fmi2Slave
 
 from controller_fmu import control_laws as laws
 from controller_fmu import observer as obs
-from controller_fmu._fmi import ErrorLatch, Var, check_finite, declare, install_fast_real_io
+from controller_fmu._fmi import (Enumeration, ErrorLatch, Item, Var, check_finite, declare,
+                                 install_fast_real_io)
 
 CORNERS = ("FL", "FR", "RL", "RR")
 #: The declared min of a parameter that must be > 0 (FMI's min is inclusive): the next
 #: double above 0, so that the declared range is exactly the one the controller enforces.
 _POSITIVE = math.nextafter(0.0, 1.0)
-_STRATEGIES = ", ".join(f"{s.value} {s.name.lower()}" for s in laws.Strategy)
+
+#: The control strategies as an FMI enumeration: ``--set controller.strategy=skyhook``; the
+#: items are the members of `control_laws.Strategy`, named in lower case, with its codes,
+#: which the FMU holds.
+_STRATEGY_MEANINGS = {
+    laws.Strategy.PASSIVE: "Constant current i_passive at every damper",
+    laws.Strategy.SKYHOOK: "Vertical controller alone: skyhook, eq. (12), at every corner",
+    laws.Strategy.COMBINED: "The paper's controller: skyhook, eq. (12), mixed with the "
+                            "attitude controller, eq. (13), by rules (1)-(4) of Sec. IV.B",
+    laws.Strategy.GROUNDHOOK: "Groundhook at every corner (Sec. V.B, future work)",
+    laws.Strategy.HYBRID: "Skyhook-groundhook hybrid at every corner, skyhook weight gamma "
+                          "(Sec. V.B, future work)",
+}
+STRATEGY = Enumeration("Strategy", tuple(
+    Item(s.name.lower(), s, _STRATEGY_MEANINGS[s]) for s in laws.Strategy),
+    "Control strategy of the suspension controller")
+#: Where the body accelerometers are, as an FMI enumeration; the values are the codes of
+#: `observer.BodyAccelerationInput`.
+BODY_INPUT = Enumeration("BodyAccelerometers", (
+    Item("centre_of_gravity", obs.BodyAccelerationInput.CG, "Heave, pitch and roll "
+         "accelerations at the centre of gravity (inputs a_g, alpha_theta, alpha_phi)"),
+    Item("corners", obs.BodyAccelerationInput.CORNERS, "Vertical body accelerations above the "
+         "four wheels (inputs a_s_FL, a_s_FR, a_s_RL, a_s_RR)"),
+), "Body accelerometers the state observer reads")
+
 
 PARAMETERS = (
-    Var("strategy", "parameter", None, f"Control strategy: {_STRATEGIES}", type="Integer",
-        min=0, max=4),
+    Var("strategy", "parameter", None, "Control strategy", type="Enumeration",
+        enumeration=STRATEGY),
     Var("alpha", "parameter", "1", "Mixing factor of rule (3): vertical I_max with attitude "
         "I_min gives alpha * I_max", min=0.0, max=1.0),
     Var("i_min", "parameter", "A", "Minimum coil current", min=0.0),
@@ -47,9 +72,9 @@ PARAMETERS = (
     Var("use_observer", "parameter", None, "true: estimate velocities and angles from the "
         "accelerometers (Sec. IV.C); false: use the ideal velocity and angle inputs",
         type="Boolean"),
-    Var("body_input", "parameter", None, "Body accelerometers: 0 at the centre of gravity "
-        "(a_g, alpha_theta, alpha_phi), 1 at the four corners (a_s_*)", type="Integer",
-        min=0, max=1),
+    Var("body_input", "parameter", None, "Body accelerometers the observer reads: at the "
+        "centre of gravity (a_g, alpha_theta, alpha_phi) or above the wheels (a_s_*)",
+        type="Enumeration", enumeration=BODY_INPUT),
     Var("deflection_rate_from_height", "parameter", None, "Observer: deflection rate from the "
         "height sensors (filtered derivative) instead of body minus wheel velocity",
         type="Boolean"),
