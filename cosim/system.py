@@ -3,8 +3,9 @@
 A system is a set of FMU components, the connections between their variables, the
 system's own input connectors (the road) and named parameter sets (SSP ``.ssv`` files).
 `open_system` reads it from an ``.ssp`` archive, a folder holding ``SystemStructure.ssd``
-or a bare ``.ssd`` file, with fmpy's SSD reader (``fmpy.ssp.ssd.read_ssd``, validated
-against the SSP 1.0 schemas that fmpy ships), and gives a frozen `System`.
+or a bare ``.ssd`` file: each XML file is parsed once (lxml) and validated against the
+SSP 1.0 schemas that fmpy ships (``fmpy.ssp.ssd.validate_tree``), and the `System` is read
+from those trees.
 `check_system` compares it with the FMUs' model descriptions (no FMU binary is loaded)
 and returns **every** problem at once, each located at a component and connector, in
 the style of ``fmpy.validation``::
@@ -25,10 +26,8 @@ from __future__ import annotations
 
 import difflib
 import errno
-import io
 import os
 import shutil
-import zipfile
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -326,9 +325,8 @@ def _parse_and_validate(file: Path, label: str, schema: str, problems: List[Prob
 
 
 def _read(path: Path, root: Path, ssd_file: Path, archive: Optional[Path]) -> System:
-    """Pre-flight every XML file (so that each error names its file), then fmpy's reader."""
-    from fmpy.ssp.ssd import Component as SsdComponent, read_ssd, read_ssv
-
+    """Parse and validate every XML file once (so that each error names its file), then read
+    the system from those trees."""
     problems: List[Problem] = []
     ssd_label = _rel(ssd_file.absolute(), root)
     tree = _parse_and_validate(ssd_file, ssd_label, "SystemStructureDescription.xsd", problems)
@@ -352,43 +350,28 @@ def _read(path: Path, root: Path, ssd_file: Path, archive: Optional[Path]) -> Sy
             bound[source] = file
     ssv_files = {f.absolute() for f in bound.values() if f.suffix.lower() == ".ssv"}
     ssv_files |= {f.absolute() for f in (root / "resources").glob("*.ssv")}
-    for file in sorted(ssv_files):
-        _parse_and_validate(file, _rel(file, root), "SystemStructureParameterValues.xsd",
-                            problems)
+    ssv_trees = {file: _parse_and_validate(file, _rel(file, root),
+                                           "SystemStructureParameterValues.xsd", problems)
+                 for file in sorted(ssv_files)}
     problems += _unsupported(ssd_root, ssd_label)
     if problems:
         raise SystemDescriptionError(path, problems)
 
-    try:
-        if archive is not None:
-            ssd = read_ssd(str(archive), validate=True)
-        else:  # fmpy's reader reads zip archives only: give it one in memory
-            buffer = io.BytesIO()
-            with zipfile.ZipFile(buffer, "w") as z:
-                z.writestr(SSD_FILE_NAME, ssd_file.read_bytes())
-                for source, file in bound.items():
-                    z.writestr(source, file.read_bytes())
-            ssd = read_ssd(buffer, validate=True)
-        sets_read = {file: read_ssv(str(file), validate=True) for file in sorted(ssv_files)}
-    except Exception as e:
-        raise SystemDescriptionError(path, [Problem(
-            None, None, f"fmpy's SSD reader failed: {type(e).__name__}: {e}")]) from e
-
-    sys_ = ssd.system
+    system_el = ssd_root.find("ssd:System", _NS)
     components = []
-    for element in sys_.elements:
-        if not isinstance(element, SsdComponent):
-            continue  # nested systems etc. were reported by _unsupported
-        fmu = _source_path(base, element.source)
+    for element in system_el.iterfind("ssd:Elements/ssd:Component", _NS):
+        fmu = _source_path(base, element.get("source"))
         if fmu is None:
-            problems.append(Problem(element.name, None, f"component source {element.source!r} "
-                                                        "is not a local file"))
+            problems.append(Problem(element.get("name"), None, "component source "
+                                    f"{element.get('source')!r} is not a local file"))
             continue
-        components.append(Component(element.name, fmu))
+        components.append(Component(element.get("name"), fmu))
 
-    inputs = tuple(c.name for c in sys_.connectors if c.kind == "input")
-    connections = tuple(Connection(c.startElement, c.startConnector, c.endElement,
-                                   c.endConnector) for c in sys_.connections)
+    inputs = tuple(c.get("name") for c in system_el.iterfind("ssd:Connectors/ssd:Connector", _NS)
+                   if c.get("kind") == "input")
+    connections = tuple(Connection(c.get("startElement"), c.get("startConnector"),
+                                   c.get("endElement"), c.get("endConnector"))
+                        for c in system_el.iterfind("ssd:Connections/ssd:Connection", _NS))
 
     parameter_sets: Dict[str, ParameterSet] = {}
     origin: Dict[str, str] = {}
@@ -416,11 +399,18 @@ def _read(path: Path, root: Path, ssd_file: Path, archive: Optional[Path]) -> Sy
         parameter_sets[name], origin[name], origin_file[name] = values, where, file
 
     default = None
-    for binding in sys_.parameterBindings:
-        for ps in binding.parameterValues:
-            file = bound.get(binding.source) if binding.source else None
-            add(ps, _rel(file, root) if file is not None else
-                binding.source or f"{ssd_label} (inline)",
+    for binding in system_el.iterfind("ssd:ParameterBindings/ssd:ParameterBinding", _NS):
+        source = binding.get("source")
+        if source:
+            file = bound[source]
+            sets = [ssv_trees[file.absolute()].getroot()] if file.suffix.lower() == ".ssv" \
+                else []
+        else:
+            file = None
+            sets = binding.findall("ssd:ParameterValues/ssv:ParameterSet", _NS)
+        for element in sets:
+            ps = _ParameterSet.of(element)
+            add(ps, _rel(file, root) if file is not None else f"{ssd_label} (inline)",
                 None if file is None else file.absolute())
             default = ps.name
     # inline component-level bindings (what libcosim reads): one set per ParameterSet name,
@@ -452,16 +442,47 @@ def _read(path: Path, root: Path, ssd_file: Path, archive: Optional[Path]) -> Sy
         origin_file[name] = None
         if default is None:
             default = name
-    for file, ps in sets_read.items():
-        add(ps, _rel(file, root), file.absolute())
+    for file, tree_ in ssv_trees.items():
+        add(_ParameterSet.of(tree_.getroot()), _rel(file, root), file.absolute())
     if problems:
         raise SystemDescriptionError(path, problems)
 
     return System(
-        name=sys_.name, root=root.absolute(), components=tuple(components),
+        name=system_el.get("name"), root=root.absolute(), components=tuple(components),
         connections=connections, inputs=inputs, parameter_sets=parameter_sets,
         default_parameter_set=default, ssd_connectors=_declared_connectors(ssd_root),
         source=path)
+
+
+@dataclass(frozen=True)
+class _Parameter:
+    name: str
+    type: Optional[str]
+    value: Optional[str]
+
+
+@dataclass(frozen=True)
+class _ParameterSet:
+    """An ``ssv:ParameterSet`` element as read: its name and its parameters (the type is the
+    tag of the value element, ``Real``, ``Integer``, ``Boolean``, ``String``,
+    ``Enumeration``; the value the attribute's text)."""
+
+    name: str
+    parameters: tuple
+
+    @classmethod
+    def of(cls, element) -> "_ParameterSet":
+        params = []
+        for p in element.iterfind("ssv:Parameters/ssv:Parameter", _NS):
+            typed = next((c for c in p if isinstance(c.tag, str)
+                          and c.tag.split("}")[-1] in _SSV_TYPES), None)
+            params.append(_Parameter(p.get("name"),
+                                     None if typed is None else typed.tag.split("}")[-1],
+                                     None if typed is None else typed.get("value")))
+        return cls(element.get("name"), tuple(params))
+
+
+_SSV_TYPES = ("Real", "Integer", "Boolean", "String", "Enumeration", "Binary")
 
 
 def _unsupported(ssd_root, label: str) -> List[Problem]:
@@ -854,6 +875,6 @@ def parameter_set(system: System, name: Optional[str] = None) -> ParameterSet:
             return {}
     if name not in system.parameter_sets:
         known = ", ".join(sorted(system.parameter_sets)) or "none"
-        raise ValueError(f"unknown parameter set {name!r} in system {system.name!r}"
+        raise UsageError(f"unknown parameter set {name!r} in system {system.name!r}"
                          f"{_did_you_mean(name, system.parameter_sets)}; known: {known}")
     return dict(system.parameter_sets[name])

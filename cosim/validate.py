@@ -59,6 +59,7 @@ from typing import Callable, Dict, Iterable, List, Optional, Tuple
 from urllib.parse import unquote, urlparse
 from xml.sax.saxutils import escape as _xml_escape, quoteattr as _xml_attr
 
+from cosim.errors import UsageError
 from cosim.validate_child import (CHECKS as BEHAVIOUR_SEVERITIES, GROUPS,
                                   MULTI_INSTANCE_GROUPS, PROBE_GROUPS)
 
@@ -76,9 +77,8 @@ DEFAULT_STEP = 1e-3             # s, where DefaultExperiment has no stepSize
 SHORT_STEPS = 50                # steps of the compared runs (reset, state, instances, ...)
 
 
-class UsageError(ValueError):
-    """Bad command-line input: a missing path, one that is neither an FMU nor an SSP, an
-    option out of range (exit code 2)."""
+# UsageError (cosim.errors): bad command-line input, a missing path, one that is neither
+# an FMU nor an SSP, an option out of range (exit code 2).
 
 
 # --------------------------------------------------------------------------- severities

@@ -527,7 +527,7 @@ def test_the_cli_refuses_a_wrong_name_and_lists_the_items(system_ssp, tmp_path, 
 
 
 def test_the_api_takes_an_items_name_or_its_value_for_the_same_run(system_ssp):
-    from cosim.master import run
+    from cosim.car import run
     # the skyhook scenario is the combined one with the skyhook strategy (cosim.ssp)
     by_scenario = run(system_ssp, scenario="skyhook", **SHORT)
     by_name = run(system_ssp, scenario="combined", parameters={"controller.strategy": "skyhook"},
@@ -548,7 +548,7 @@ def test_the_api_takes_an_items_name_or_its_value_for_the_same_run(system_ssp):
     ("controller.body_input", "CORNERS", BODY_ITEMS)])
 def test_the_api_refuses_a_wrong_name_with_a_parameter_error_listing_the_items(
         system_ssp, name, value, items):
-    from cosim.master import run
+    from cosim.car import run
     from cosim.params import ParameterError
     with pytest.raises(ParameterError) as caught:
         run(system_ssp, parameters={name: value}, **SHORT)
@@ -567,7 +567,7 @@ def _ssv_strategy(system_ssp, tmp_path, scenario, item):
 
 
 def test_an_ssv_gives_the_strategy_by_its_items_name(system_ssp, tmp_path):
-    from cosim.master import run
+    from cosim.car import run
     assert '<ssv:Enumeration value="hybrid"/>' in zipfile.ZipFile(system_ssp).read(
         "resources/hybrid.ssv").decode()  # as SSP 1.0 writes an enumeration
     edited = _ssv_strategy(system_ssp, tmp_path, "skyhook", "groundhook")
@@ -576,7 +576,7 @@ def test_an_ssv_gives_the_strategy_by_its_items_name(system_ssp, tmp_path):
 
 
 def test_an_ssv_with_a_wrong_name_is_refused_with_the_items(system_ssp, tmp_path, own_tmp):
-    from cosim.master import run
+    from cosim.car import run
     from cosim.system import SystemDescriptionError
     edited = _ssv_strategy(system_ssp, tmp_path, "hybrid", "hybrd")
     with pytest.raises(SystemDescriptionError) as caught:
