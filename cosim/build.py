@@ -357,3 +357,30 @@ def read_build_info(path: Path) -> dict:
 __all__ = ["FMUS", "FmuSpec", "build_fmu", "build_all", "complete_model_description",
            "source_hash", "read_build_info", "ROAD_FMU", "ROAD_TABLE", "DEFAULT_ROAD",
            "default_road", "road_table_bytes", "build_road_fmu", "build_road_system"]
+
+
+# ----------------------------------------------------------------------------- the command
+
+def add_parser(sub) -> None:
+    """``mr-cosim build``."""
+    from cosim.cli_common import DEFAULT_FMU_DIR
+    p = sub.add_parser("build", help="build the FMUs into fmus/ (only what changed)",
+                       description="Build the four FMUs with pythonfmu, the SSP systems "
+                                   "FullVehicle.ssp and FullVehicleRoad.ssp, and, with a C "
+                                   "compiler, the native twins into fmus/native/ and their "
+                                   "systems; only what changed since the last build.")
+    p.add_argument("--out", default=str(DEFAULT_FMU_DIR), help="output folder (default: fmus)")
+    p.add_argument("--force", action="store_true", help="rebuild even if up to date")
+    p.set_defaults(func=_cmd_build)
+
+
+def _cmd_build(args) -> int:
+    from cosim.ssp import build_system_ssp
+    out = Path(args.out)
+    build_all(out, force=args.force)
+    path, written = build_system_ssp(out)
+    print(f"{'built     ' if written else 'up to date'} {path}")
+    build_road_system(out, force=args.force)
+    from cosim.native_build import build_native_all
+    build_native_all(out, force=args.force)
+    return 0

@@ -4,9 +4,7 @@ from __future__ import annotations
 import argparse
 import signal
 import sys
-from pathlib import Path
 
-from cosim.cli_common import DEFAULT_FMU_DIR
 from cosim.errors import UsageError
 
 
@@ -16,20 +14,6 @@ def _version() -> str:
         return version("mr-suspension-cosim")
     except Exception:  # a source tree that is not installed
         return "(not installed)"
-
-
-def _cmd_build(args) -> int:
-    from cosim.build import build_all
-    from cosim.ssp import build_system_ssp
-    out = Path(args.out)
-    build_all(out, force=args.force)
-    path, written = build_system_ssp(out)
-    print(f"{'built     ' if written else 'up to date'} {path}")
-    from cosim.build import build_road_system
-    build_road_system(out, force=args.force)
-    from cosim.native_build import build_native_all
-    build_native_all(out, force=args.force)
-    return 0
 
 
 def make_parser() -> argparse.ArgumentParser:
@@ -45,20 +29,11 @@ def make_parser() -> argparse.ArgumentParser:
                         help="show the traceback of an error (for a bug report)")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
-    p = sub.add_parser("build", help="build the FMUs into fmus/ (only what changed)",
-                       description="Build the four FMUs with pythonfmu, the SSP systems "
-                                   "FullVehicle.ssp and FullVehicleRoad.ssp, and, with a C "
-                                   "compiler, the native twins into fmus/native/ and their "
-                                   "systems; only what changed since the last build.")
-    p.add_argument("--out", default=str(DEFAULT_FMU_DIR), help="output folder (default: fmus)")
-    p.add_argument("--force", action="store_true", help="rebuild even if up to date")
-    p.set_defaults(func=_cmd_build)
-
-    from cosim import (bench, compare, damper_identification, damper_loops, docs, export,
-                       modes, plot_cmd, run_cmd, twins, validate)
+    from cosim import (bench, build, compare, damper_identification, damper_loops, docs,
+                       export, modes, plot_cmd, run_cmd, twins, validate)
     from cosim.sweep import cli as sweep_cli
-    for module in (run_cmd, compare, plot_cmd, modes, damper_loops, damper_identification,
-                   validate, sweep_cli, bench, export, twins, docs):
+    for module in (build, run_cmd, compare, plot_cmd, modes, damper_loops,
+                   damper_identification, validate, sweep_cli, bench, export, twins, docs):
         module.add_parser(sub)
     return parser
 

@@ -29,3 +29,12 @@ def test_every_option_and_argument_has_help(name):
 def test_the_top_level_parser_names_the_exit_codes():
     parser, _ = _subcommands()
     assert "2 bad input" in parser.epilog and "70 internal error" in parser.epilog
+
+
+def test_cli_py_only_assembles_the_commands():
+    # every command's function lives in the module that registers it (its add_parser), not
+    # in cosim/cli.py
+    _, commands = _subcommands()
+    here = [name for name, p in commands.items()
+            if p.get_default("func").__module__ == "cosim.cli"]
+    assert not here, f"commands defined in cosim/cli.py: {here}"
