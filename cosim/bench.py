@@ -20,7 +20,7 @@ Every figure is measured when the command runs; nothing is stored. The full syst
   the sweep throughput of the native system. Without the native systems these figures are
   skipped and the report says so.
 
-Targets (issue 12) for the native car: at least 300 x real time at 1 ms and at least 10 x
+Targets for the native car: at least 300 x real time at 1 ms and at least 10 x
 libcosimpy on the same FMUs. The report prints the figures against them; no test asserts
 a speed.
 """

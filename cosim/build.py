@@ -1,7 +1,8 @@
 """Build the project's FMUs with pythonfmu and complete their model descriptions.
 
 pythonfmu's generated ``modelDescription.xml`` lacks units, min/max/nominal, output
-dependencies and ``InitialUnknowns`` (see ``shared/FMI-NOTES.md``). Each slave declares
+dependencies and ``InitialUnknowns`` (``fmpy.validation.validate_fmu`` reports the missing
+``ModelStructure/InitialUnknowns`` of every pythonfmu 0.7 FMU). Each slave declares
 its interface once, as a ``VARIABLES`` table of ``fmi_slave_support.Var``; this module
 reads that table and writes the missing parts, so that ``fmpy.validation.validate_fmu``
 reports no problem.

@@ -40,6 +40,17 @@ DEFAULT_RECORD = (
     + tuple(f"controller.I_cmd_{c}" for c in CORNERS)
 )
 
+#: Convenience names of a sweep (``mr-cosim sweep --set alpha=...``) -> the
+#: ``component.variable`` parameters they set.
+SWEEP_ALIASES = {
+    "alpha": ("controller.alpha",),
+    "strategy": ("controller.strategy",),
+    "i_max": ("controller.i_max",) + tuple(f"damper_{c}.i_max" for c in CORNERS),
+}
+#: The aliases that are only another name for one parameter: a sweep's spec uses the long
+#: name.
+SWEEP_RENAME = {"alpha": "controller.alpha", "strategy": "controller.strategy"}
+
 
 class RoadInputs:
     """A :class:`cosim.road.RoadProfile` as the master's input source: it feeds the system

@@ -12,8 +12,9 @@ With ``native=True`` (``--native``) it packs the native (C) twins instead
 see ``cosim.native_build``). The container's own library is fmpy's, compiled code that
 needs libc and libgcc_s only, so with the native twins inside the exported FMU needs no
 Python interpreter anywhere: no component embeds CPython, a host that is not Python needs
-neither ``LD_PRELOAD`` of libpython nor a ``PYTHONPATH`` with numpy (see
-``../shared/FMI-NOTES.md``), and the archive has no ``resources/requirements.txt``. The
+neither ``LD_PRELOAD`` of libpython nor a ``PYTHONPATH`` with numpy (a pythonfmu FMU
+calls into libpython, which a host that is not Python has not loaded: it fails with
+"undefined symbol: _Py_NoneStruct"), and the archive has no ``resources/requirements.txt``. The
 Python export's components are pythonfmu FMUs, each of which embeds the host's (or a
 preloaded) CPython and needs numpy. Both exports have the same interface and give the same
 numbers to about 1e-13 of each output's peak (the twins' own difference), and the native

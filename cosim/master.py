@@ -36,9 +36,9 @@ from cosim.lifecycle import (Interrupted, OutputFolder, check_signals, deferred_
                              os_error_message, temporary_directory)
 from cosim.observers import (CsvRecorder, EnvelopeObserver, MemoryRecorder, ProgressObserver,
                              read_result_csv)
-from cosim.params import ParameterError, check_value
-from cosim.system import (Problem, SystemDescriptionError, _did_you_mean, check_system,
-                          open_system, parameter_set)
+from cosim.params import ParameterError
+from cosim.system import (SystemDescriptionError, _did_you_mean, check_system, open_system,
+                          parameter_problems, parameter_set)
 
 EXTRAPOLATIONS = ("midpoint", "none")
 
@@ -301,50 +301,12 @@ def _key(key):
     return _split(key) if isinstance(key, str) else tuple(key)
 
 
-def parameter_problems(system, variables: dict, values: dict):
-    """The one check of parameter values against a loaded system, wherever they come from
-    (a ``.ssv`` parameter set, ``--set``, ``parameters=``, a sweep's grid).
-
-    ``variables``: ``{component: {name: fmpy ModelVariable}}``; ``values``:
-    ``{(component, variable) or "component.variable": value}``. Returns ``(start values
-    {component: {variable: value as the FMU takes it}}, [Problem, ...])``: each problem is
-    located at its component and variable (an unknown component, a variable that is not a
-    parameter or input, with the closest name; a value of the wrong type or outside the
-    declared range, `cosim.params.check_value`)."""
-    start = {c.name: {} for c in system.components}
-    problems = []
-    for key, value in values.items():
-        element, variable = _key(key)
-        if element is None:
-            problems.append(Problem(None, variable, "a parameter is named "
-                                    "component.variable"))
-            continue
-        if element not in start:
-            problems.append(Problem(element, variable, f"unknown component {element!r}; the "
-                                    f"system has {sorted(start)}"))
-            continue
-        var = variables[element].get(variable)
-        if var is None or var.causality not in ("parameter", "input"):
-            settable = [f"{element}.{v}" for v, d in variables[element].items()
-                        if d.causality in ("parameter", "input")]
-            hint = _did_you_mean(f"{element}.{variable}", settable)
-            problems.append(Problem(element, variable, f"{element} has no parameter "
-                                    f"{variable!r}{hint}"))
-            continue
-        try:
-            start[element][variable] = check_value(var, value, f"{element}.{variable}")
-        except ParameterError as exc:  # "c.v must be ... but was x" -> "must be ..."
-            text, prefix = str(exc), f"{element}.{variable} "
-            problems.append(Problem(element, variable,
-                                    text[len(prefix):] if text.startswith(prefix) else text))
-    return start, problems
-
-
 def check_parameters(system, variables: dict, values: dict) -> dict:
-    """`parameter_problems`, raising a `ParameterError` that lists every problem (one per
-    line, ``parameter component.variable: ...``); returns the start values."""
+    """`cosim.system.parameter_problems`, raising a `ParameterError` that lists every
+    problem (one per line, ``parameter component.variable: ...``); returns the start
+    values ``{component: {variable: value}}``."""
     start, problems = parameter_problems(system, variables, values)
-    if problems:
+    if problems:  # "c.v must be ... but was ...", or "parameter c.v: unknown ..."
         raise ParameterError("\n".join(
             f"{p.element}.{p.connector} {p.message}" if p.message.startswith("must be ")
             else f"parameter {p}" for p in problems))

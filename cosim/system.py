@@ -827,26 +827,63 @@ def check_system(system: System, *, allow_unconnected: Iterable = (),
                                 f"{system.default_parameter_set!r} is not among the parameter "
                                 f"sets ({', '.join(system.parameter_sets) or 'none'})"))
     for set_name, values in system.parameter_sets.items():
-        where = f"in parameter set {set_name!r}"
-        for (element, name), value in values.items():
-            if element is None:
-                problems.append(Problem(None, name, f"{where}: names no component (names are "
-                                        "<component>.<variable>)"))
-                continue
-            var = lookup(element, name, where)
-            if var is None:
-                continue
-            if var.causality != "parameter" or var.variability == "constant":
-                problems.append(Problem(element, name, f"{where}: not a parameter (causality "
-                                        f"{var.causality!r}, variability "
-                                        f"{var.variability!r}); only variables with causality "
-                                        "'parameter' may be set by a parameter set"))
-            from cosim.params import ParameterError, check_value
-            try:
-                check_value(var, value, "the value")
-            except ParameterError as exc:
-                problems.append(Problem(element, name, f"{where}: {exc}"))
+        problems += parameter_problems(system, variables, values,
+                                       f"in parameter set {set_name!r}")[1]
     return problems
+
+
+def parameter_problems(system: System, variables: Mapping, values: Mapping,
+                       where: Optional[str] = None):
+    """The one check of parameter values against a system, wherever they come from: a
+    ``.ssv`` parameter set (`check_system`), ``--set``, ``run(parameters=...)``, a sweep's
+    grid, the reference's scenario (`cosim.master.check_parameters`).
+
+    ``variables``: ``{component: {name: fmpy ModelVariable}}`` (None for a component whose
+    FMU could not be read: its values are not checked); ``values``: ``{(component,
+    variable) or "component.variable": value}``; ``where``: what the values are, for the
+    messages (``"in parameter set 'passive'"``). Returns ``(start values {component:
+    {variable: value as the FMU takes it}}, [Problem, ...])``, each problem located at its
+    component and variable: no component named, an unknown component or variable (with the
+    closest name), a variable that is not a parameter, a value of the wrong type or
+    outside the declared range (`cosim.params.check_value`)."""
+    from cosim.params import ParameterError, check_value
+    start = {c.name: {} for c in system.components}
+    fmu_of = {c.name: _rel(Path(c.fmu), Path(system.root)) for c in system.components}
+    at = f" {where}" if where else ""
+    lead = f"{where}: " if where else ""
+    problems: List[Problem] = []
+    for key, value in values.items():
+        element, name = _split_name(key) if isinstance(key, str) else tuple(key)
+        if element is None:
+            problems.append(Problem(None, name, f"{lead}names no component (names are "
+                                    "<component>.<variable>)"))
+            continue
+        if element not in variables:
+            problems.append(Problem(element, name, f"unknown component {element!r}{at}"
+                                    f"{_did_you_mean(element, variables)} (components: "
+                                    f"{', '.join(variables) or 'none'})"))
+            continue
+        table = variables[element]
+        if table is None:
+            continue  # reported by check_system: a missing or unreadable FMU
+        var = table.get(name)
+        if var is None:
+            settable = [v for v, d in table.items() if d.causality == "parameter"]
+            problems.append(Problem(element, name, f"unknown variable in {fmu_of[element]}{at}"
+                                    f"{_did_you_mean(name, settable)}"))
+            continue
+        if var.causality != "parameter" or var.variability == "constant":
+            problems.append(Problem(element, name, f"{lead}not a parameter (causality "
+                                    f"{var.causality!r}, variability {var.variability!r}); "
+                                    "only variables with causality 'parameter' may be set"))
+            continue
+        try:
+            start[element][name] = check_value(var, value, "the value")
+        except ParameterError as exc:  # "the value must be ... but was ..."
+            text = str(exc)
+            problems.append(Problem(element, name, f"{lead}{text}" if where
+                                    else text.replace("the value ", "", 1)))
+    return start, problems
 
 
 def require_valid(system: System, **kwargs) -> System:

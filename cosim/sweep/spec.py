@@ -42,7 +42,7 @@ from typing import Dict, List, Optional, Sequence
 
 import numpy as np
 
-from cosim.car import CORNERS
+from cosim.car import CORNERS, SWEEP_ALIASES, SWEEP_RENAME
 from cosim.errors import UsageError
 from cosim.metrics import METRICS
 
@@ -58,14 +58,10 @@ RUN_FIELDS = ("scenario", "seed", "road_class", "speed_kmh", "duration", "step",
 DEFAULTS = {"scenario": "combined", "seed": 1, "road_class": "D", "speed_kmh": 40.0,
             "duration": 20.0, "step": 0.001, "road_mode": "delayed",
             "algorithm": "gauss-seidel"}
-#: Convenience names -> the ``component.variable`` parameters they set.
-ALIASES = {
-    "alpha": ("controller.alpha",),
-    "strategy": ("controller.strategy",),
-    "i_max": ("controller.i_max",) + tuple(f"damper_{c}.i_max" for c in CORNERS),
-}
-#: Aliases that are only a different name for one parameter: the spec uses the long name.
-RENAME = {"alpha": "controller.alpha", "strategy": "controller.strategy"}
+#: Convenience names -> the ``component.variable`` parameters they set, and the aliases
+#: that are only another name for one parameter (the spec uses the long name): the car's
+#: (cosim.car).
+ALIASES, RENAME = SWEEP_ALIASES, SWEEP_RENAME
 #: The metrics of every run, in the order of the results table.
 METRIC_NAMES = tuple(m.name for m in METRICS)
 #: The alpha study of ``mr-cosim sweep --alpha-study``: alpha 0.05 .. 0.95 in 0.05 steps,
@@ -423,13 +419,13 @@ def swept_names(runs: Sequence[dict]) -> List[str]:
 
 def validate(runs: Sequence[dict], system) -> None:
     """Check the runs against the system before anything is submitted, with the master's
-    one parameter check (`cosim.master.parameter_problems`): every scenario a parameter set,
+    one parameter check (`cosim.system.parameter_problems`): every scenario a parameter set,
     every override a parameter of its component with a value of its type inside its
     declared range. What only the FMU knows (``i_passive`` above ``i_max``, say) is the
     FMU's business: a refused value is a failed run, recorded."""
     from fmpy import read_model_description
 
-    from cosim.master import parameter_problems
+    from cosim.system import parameter_problems
     from cosim.system import open_system
     problems = []
     with open_system(system) as sysd:

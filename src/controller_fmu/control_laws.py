@@ -198,7 +198,7 @@ class ControllerParams:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "strategy", _as_strategy(self.strategy))
-        # [0, 1], the range the FMU declares (issue 13): 0 makes rule (3) give i_min, 1 makes
+        # [0, 1], the range the FMU declares: 0 makes rule (3) give i_min, 1 makes
         # it give i_max (the vertical controller alone)
         _require(0.0 <= self.alpha <= 1.0, f"alpha must be in [0, 1] but was {self.alpha!r}")
         _require(
@@ -340,7 +340,7 @@ def _eq13_compression(theta: float, phi: float, pitch_arc: float, roll_arc: floa
     the sign of v. ``pitch_arc`` is ``|l*theta|`` and ``roll_arc`` is ``half_b*phi`` (the
     arcs the table compares). The paper's last branch compares ``|l_f*theta|`` with
     ``b_f/2*phi`` although phi < 0 there, which makes it always true; it needs ``|b_f/2*phi|``
-    (FMI-NOTES, typos).
+    (a typo of the paper; decided here, tested in tests/unit/test_control_laws.py).
     """
     if theta < 0.0 and phi < 0.0:
         return True  # v < 0: I_max; v >= 0: I = 0 (I_min)
@@ -391,7 +391,7 @@ def attitude_current(corner: int, theta: float, phi: float, v: float,
     and ``b_f/2*phi``, tell whether the corner is in compression or in tension compared with its
     un-deformed state; the sign of the deflection rate ``v`` tells whether it keeps moving that
     way. That table is implemented literally (with I = I_min where the paper writes 0, and with
-    the FMI-NOTES typo fix ``|b_f/2*phi|`` in the last branch).
+    the paper's typo fixed, ``|b_f/2*phi|`` in the last branch).
 
     Derivation of the other corners by symmetry. At the left front corner the attitude moves the
     body by ``d_FL = l_f*theta + (b_f/2)*phi``, and the table classifies the sign of ``d_FL``

@@ -1,4 +1,4 @@
-"""Fault injection: signals, concurrent runs, full disks, bad input, leftovers (issue 13).
+"""Fault injection: signals, concurrent runs, full disks, bad input, leftovers.
 
 Each test provokes the fault in a child process or through the API and checks what a
 careful user expects: nothing computed is lost, the message names the thing, the process

@@ -1,4 +1,4 @@
-"""Bad input without surprises (issue 13, items 6-9, 12 and the memory limit of 7): zip
+"""Bad input without surprises (archive limits, truncated archives, NaN in a .ssv, strict JSON, the memory limit): zip
 bombs, truncated archives, refused entry names, files that are not FMUs, NaN in a parameter
 set, values that overflow, runs that cannot fit. Each test provokes the fault and checks
 that the message names the thing, the limit or range and the value, and that nothing is
@@ -506,8 +506,8 @@ def test_the_cli_sets_the_controllers_choices_by_name(system_ssp, tmp_path, own_
 
 @pytest.mark.parametrize("name, text, items", [
     ("controller.strategy", "sky_hook", STRATEGY_ITEMS),
-    ("controller.strategy", "true", STRATEGY_ITEMS),  # issue 13: ran skyhook
-    ("controller.strategy", "2.5", STRATEGY_ITEMS),  # issue 13: ran as 2
+    ("controller.strategy", "true", STRATEGY_ITEMS),  # once ran skyhook
+    ("controller.strategy", "2.5", STRATEGY_ITEMS),  # once ran as 2
     ("controller.strategy", "Combined", STRATEGY_ITEMS),  # FMI names are case-sensitive
     ("controller.strategy", "7", STRATEGY_ITEMS),
     ("controller.body_input", "cg", BODY_ITEMS)])

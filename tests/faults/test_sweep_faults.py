@@ -1,4 +1,4 @@
-"""``mr-cosim sweep`` without surprises (issue 13, items 10, 11, 12 and the signals):
+"""``mr-cosim sweep`` without surprises (workers, cache records, strict JSON and the signals):
 ``--workers 0``, cache files that are not records, values that are not finite, and SIGINT
 or SIGTERM at random moments."""
 import csv

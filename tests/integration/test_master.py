@@ -149,7 +149,8 @@ def test_a_failure_mid_run_keeps_the_results_up_to_it(system_ssp, tmp_path):
     (dict(record=["vehicle.a_gg"]), r"vehicle has no variable 'a_gg'; did you mean .vehicle.a_g."),
     (dict(record=["chassis.a_g"]), "unknown component 'chassis'"),
     (dict(parameters={"controller.alfa": 0.5}),
-     r"controller has no parameter 'alfa'; did you mean 'controller.alpha'\?"),
+     r"controller.alfa: unknown variable in resources/SuspensionController.fmu; did you "
+     r"mean 'alpha'\?"),
     (dict(parameters={"vehicle.sprung_mass": float("nan")}),
      "vehicle.sprung_mass must be a finite number"),
     (dict(road=generate_road("D", 40.0, duration=0.05)), r"the road covers \[0.0, 0.05"),

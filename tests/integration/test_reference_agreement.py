@@ -1,4 +1,4 @@
-"""The co-simulation against the monolithic reference (scipy, no FMI): issue 5's 1 % bar."""
+"""The co-simulation against the monolithic reference (scipy, no FMI): within 1 %."""
 import pytest
 
 from cosim.compare import convergence

@@ -113,7 +113,7 @@ def test_names_are_checked_against_the_system_before_any_run(system_ssp, tmp_pat
         run_sweep(expand({"controller.alpah": "0.5", "scenario": "combined,nope", **SHORT}),
                   system_ssp, tmp_path, client=counting)
     text = str(err.value)
-    assert "did you mean 'controller.alpha'" in text and "'nope'" in text
+    assert "did you mean 'alpha'" in text and "'nope'" in text
     assert counting.submitted == []
 
 

@@ -5,7 +5,7 @@ and command lines.
 
 Expected values come from the FMI 2.0.4 standard (its sections are named beside them),
 from the fixtures' own definitions (lag.c, lag_modelDescription.xml) or from facts
-established about pythonfmu (FMI-NOTES), never from the code under test."""
+established about pythonfmu 0.7.0 by running it, never from the code under test."""
 import argparse
 import json
 import math
@@ -234,7 +234,7 @@ def test_our_pythonfmu_fmus_pass_with_only_the_warning_pythonfmu_causes(our_run,
     for f in fmus:
         assert list(_checks(f)) == list(FMU_CHECKS)
         assert _failed(f, "error") == {}, f["path"]
-        # pythonfmu 0.7.0 answers an unknown value reference with fmi2Fatal (FMI-NOTES)
+        # pythonfmu 0.7.0 answers an unknown value reference with fmi2Fatal
         assert set(_failed(f, "warning")) == {"fmi2Error, not fmi2Fatal"}, f["path"]
         unknown = _checks(f)["unknown value reference"]
         assert unknown["status"] == "pass" and "returned fmi2Fatal" in unknown["message"]
@@ -273,7 +273,7 @@ def test_a_plain_third_party_pythonfmu_fmu_passes_with_warnings(python_fmus, tmp
     assert proc.returncode == 0, proc.stdout[-3000:]
     entry = json.loads(proc.stdout)["files"][0]
     assert _failed(entry, "error") == {}
-    # what pythonfmu 0.7.0 does (FMI-NOTES): fmi2OK to doStep before initialisation, after
+    # what pythonfmu 0.7.0 does: fmi2OK to doStep before initialisation, after
     # terminate and with a negative step, fmi2Fatal for an unknown value reference; its
     # XML has no units and no InitialUnknowns
     assert set(_failed(entry, "warning")) == {

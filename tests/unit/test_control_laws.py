@@ -212,7 +212,7 @@ def test_eq13_hand_worked(corner, theta, phi, state, v):
 
 
 def test_eq13_last_branch_uses_the_typo_fix():
-    # FMI-NOTES: the last branch needs |b_f/2*phi|. As printed, |l_f*theta| = 0.012496 >=
+    # the paper's typo: the last branch needs |b_f/2*phi|. As printed, |l_f*theta| = 0.012496 >=
     # b_f/2*phi = -0.01615 would always hold and call this corner "tension" (I = 0 for v < 0).
     # With the fix, 0.012496 < 0.01615: the roll dominates, the corner is in compression.
     assert attitude_current(FL, 0.01, -0.02, -0.1, P) == I_MAX

@@ -122,9 +122,10 @@ def test_scenarios_map_onto_the_dataclasses():
     # a scenario name: the system's parameter set, checked as the master checks it
     ("sporty", None, r"unknown parameter set 'sporty' in system 'FullVehicle'"),
     ("combined", {"controller.alhpa": 0.5},
-     r"controller has no parameter 'alhpa'; did you mean 'controller.alpha'"),
+     r"controller.alhpa: unknown variable in resources/SuspensionController.fmu; did you "
+     r"mean 'alpha'"),
     ("combined", {"damper_FR.passive": "yes"}, r"damper_FR\.passive must be true or false"),
-    ("combined", {"nodot": 1.0}, r"nodot: a parameter is named component\.variable"),
+    ("combined", {"nodot": 1.0}, r"nodot: names no component \(names are <component>\.<variable>\)"),
     # the values themselves: the reference's own checks
     (SCENARIOS["combined"], {"controller.alhpa": 0.5, ("damper_XX", "c_0"): 1.0},
      r"unknown parameter\(s\) controller\.alhpa, damper_XX\.c_0"),

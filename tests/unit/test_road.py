@@ -36,7 +36,7 @@ def test_iso8608_table():
     assert list(ISO8608_G0) == list("ABCDEFGH")
     for k, cls in enumerate("ABCDEFGH"):
         assert ISO8608_G0[cls] == pytest.approx(16e-6 * 4**k, rel=1e-15)
-    assert ISO8608_G0["D"] == 1024e-6  # FMI-NOTES: class D G0 = 1024e-6 m^3
+    assert ISO8608_G0["D"] == 1024e-6  # ISO 8608 Table 1: class D Gd(n0) = 1024e-6 m^3
     with pytest.raises(TypeError):
         ISO8608_G0["D"] = 1.0  # read-only mapping
 

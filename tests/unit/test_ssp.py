@@ -508,8 +508,7 @@ def test_a_parameter_set_that_sets_a_non_parameter_is_named(system_dir):
     ssv_edit(system_dir, 'name="vehicle.passive_damping"', 'name="vehicle.z_g"')
     assert problems_of(system_dir) == [
         "vehicle.z_g: in parameter set 'passive': not a parameter (causality 'output', "
-        "variability 'continuous'); only variables with causality 'parameter' may be set by a "
-        "parameter set"]
+        "variability 'continuous'); only variables with causality 'parameter' may be set"]
 
 
 def test_a_parameter_value_of_the_wrong_type_is_named(system_dir):

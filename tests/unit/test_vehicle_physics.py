@@ -37,7 +37,7 @@ def test_modal_frequencies_from_scipy_generalised_eigenproblem():
 
 def test_sign_conventions_of_the_corner_geometry():
     # theta > 0 nose up: front corners rise by l_f*theta, rear corners sink by l_r*theta;
-    # phi > 0 left side up: left corners rise by b/2*phi (FMI-NOTES, eqs. 2, 3, 13)
+    # phi > 0 left side up: left corners rise by b/2*phi (what eqs. 2, 3 and 13 force together)
     T = physics.corner_geometry(P)
     np.testing.assert_allclose(T @ [0, 0.01, 0], [0.012496, 0.012496, -0.014984, -0.014984])
     np.testing.assert_allclose(T @ [0, 0, 0.01], [0.008075, -0.008075, 0.00805, -0.00805])
