@@ -21,24 +21,28 @@ def system_path(path: str) -> str:
     return path
 
 
+def split_assignment(item: str, option: str = "--set", form: str = "NAME=VALUE",
+                     dotted: bool = False) -> tuple:
+    """``NAME=VALUE`` as ``(name, value)``, both stripped: the one grammar of ``--set`` (in
+    ``run`` the value is one value, read as the variable's type; in ``sweep`` it may be a
+    list or a range) and of ``--replace``. ``dotted``: the name must be
+    ``component.variable``."""
+    name, eq, value = str(item).partition("=")
+    name = name.strip()
+    if not eq or not name or (dotted and "." not in name):
+        raise UsageError(f"{option} expects {form} but was {item!r}")
+    return name, value.strip()
+
+
 def parse_set(items) -> dict:
     """``--set component.variable=value`` as ``{name: Text(value)}``: the value is read as
     the variable's type when the run checks it (cosim.params)."""
     from cosim.params import Text
-    out = {}
-    for item in items or ():
-        if "=" not in item or "." not in item.split("=", 1)[0]:
-            raise UsageError(f"--set expects component.variable=value but was {item!r}")
-        key, value = item.split("=", 1)
-        out[key.strip()] = Text(value.strip())
-    return out
+    return {name: Text(value) for name, value in
+            (split_assignment(i, form="component.variable=value", dotted=True)
+             for i in items or ())}
 
 
 def parse_replace(items) -> dict:
-    out = {}
-    for item in items or ():
-        if "=" not in item:
-            raise UsageError(f"--replace expects COMPONENT=PATH.fmu but was {item!r}")
-        name, path = item.split("=", 1)
-        out[name.strip()] = path.strip()
-    return out
+    """``--replace component=PATH.fmu`` as ``{component: path}``."""
+    return dict(split_assignment(i, "--replace", "COMPONENT=PATH.fmu") for i in items or ())

@@ -9,6 +9,7 @@ import sys
 from pathlib import Path
 from typing import Dict
 
+from cosim.cli_common import split_assignment
 from cosim.errors import UsageError
 from cosim.lifecycle import Interrupted
 from cosim.sweep.cache import CACHE_DIR, Cache
@@ -112,10 +113,8 @@ def sweep_from_args(args) -> tuple:
         if value is not None:
             dims[name] = parse_values(name, value)
     for item in args.set:
-        name, eq, value = item.partition("=")
-        if not eq or not name.strip():
-            raise UsageError(f"--set expects NAME=VALUES but was {item!r}")
-        name = RENAME.get(known_name(name.strip()), name.strip())
+        name, value = split_assignment(item, form="NAME=VALUES")
+        name = RENAME.get(known_name(name), name)
         dims.pop("seeds" if name == "seed" else name, None)
         dims[name] = parse_values(name, value)
     if args.seeds is not None:
