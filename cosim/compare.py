@@ -273,6 +273,7 @@ def write_report(result: CompareResult, out_dir: Path, command: str = "", eviden
 
 __all__ = ["compare", "CompareResult", "PAPER", "PAPER_ERRATA", "markdown_table",
            "write_report", "CONTROLLERS", "evidence", "evidence_table", "evidence_variants",
+           "road_evidence_table", "ROAD_EVIDENCE",
            "convergence", "convergence_table"]
 
 
@@ -296,6 +297,8 @@ def evidence_variants() -> list:
         ("ideal velocities and angles (controller.use_observer = false)",
          {"parameters": {"controller.use_observer": False}}),
         ("four independent road tracks", {"road_mode": "independent"}),
+        ("left and right tracks coherent as an isotropic road, rear wheels delayed",
+         {"road_mode": "coherent"}),
         ("viscous MR damper without the tanh term, 1200..2700 N*s/m",
          {"parameters": _damper_overrides(DamperParams(alpha_0=0.0, alpha_1=0.0, c_0=1200.0,
                                                        c_1=1500.0))}),
@@ -333,6 +336,45 @@ def evidence_table(results) -> str:
     seeds = results[0][1].seeds if results else ()
     rows += ["", f"body_acc_rms [m/s^2], mean ± std over seeds {', '.join(map(str, seeds))}; "
              f"each variant changes one thing against the first row."]
+    roads = road_evidence_table(results)
+    return "\n".join(rows + (["", roads] if roads else []))
+
+
+#: The road modes of `road_evidence_table`, in its order, and what each means.
+ROAD_EVIDENCE = (("independent", "four independent tracks"),
+                 ("delayed", "left, right independent; rear = front delayed (as shipped)"),
+                 ("coherent", "left, right coherent (isotropic road); rear = front delayed"))
+
+
+def road_evidence_table(results) -> str:
+    """The roll results of the evidence variants that change only the road mode (no
+    parameter overrides), one row per mode of `ROAD_EVIDENCE` present; "" if none is."""
+    by_mode = {}
+    for _label, r in results:
+        if not r.settings.get("parameters"):
+            by_mode.setdefault(r.settings["road_mode"], r)
+    present = [(m, what) for m, what in ROAD_EVIDENCE if m in by_mode]
+    if not present:
+        return ""
+    rows = ["| road | passive roll_acc_rms | skyhook | combined | skyhook vs passive [%] | "
+            "combined vs passive [%] | combined − skyhook (paired) | roll 0-3 Hz: combined vs "
+            "passive [%] |", "|---|---|---|---|---|---|---|---|"]
+    for mode, what in present:
+        r = by_mode[mode]
+        st = {c: r.stats(c)["roll_acc_rms"] for c in CONTROLLERS}
+        red = {c: r.reduction(c)["roll_acc_rms"] for c in ("skyhook", "combined")}
+        paired = r.paired()["roll_acc_rms"]
+        band = r.band_stats()["combined"]["roll_acc_rms_0_3hz_reduction_percent"]
+        rows.append(f"| {mode}: {what} | " + " | ".join(_fmt(st[c]) for c in CONTROLLERS)
+                    + " | " + " | ".join(f"{red[c]['mean']:+.1f} ± {red[c]['std']:.1f}"
+                                         for c in ("skyhook", "combined"))
+                    + f" | {paired['mean']:+.3g} ± {paired['std']:.2g} | "
+                    f"{band['mean']:+.1f} ± {band['std']:.1f} |")
+    seeds = by_mode[present[0][0]].seeds
+    rows += ["", f"roll_acc_rms [rad/s^2] of the variants above that change only the road, "
+             f"mean ± std over seeds {', '.join(map(str, seeds))}; the same seed gives the "
+             f"same front tracks in the delayed and independent modes, not in the "
+             f"coherent one."]
     return "\n".join(rows)
 
 
@@ -421,9 +463,11 @@ def add_parser(sub) -> None:
     p.add_argument("--road-class", default="D", help="ISO 8608 class A..H (default: D)")
     p.add_argument("--speed-kmh", type=float, default=40.0,
                    help="vehicle speed (default: 40)")
-    p.add_argument("--road-mode", default="delayed", choices=("delayed", "independent"),
+    p.add_argument("--road-mode", default="delayed",
+                   choices=("delayed", "independent", "coherent"),
                    help="rear wheels on the front tracks delayed (default), or four "
-                        "independent tracks")
+                        "independent tracks, or left and right coherent as an isotropic "
+                        "road, the rear wheels on them delayed")
     p.add_argument("--out", default="results/compare", help="report folder "
                                                            "(default results/compare)")
     p.add_argument("--json", action="store_true", help="print the comparison as JSON")

@@ -15,7 +15,24 @@ paper's i = 1, 2, 3, 4).  Two sources are supported:
 Both give a `RoadProfile`, which interpolates linearly in time (`RoadProfile.sample`) and
 writes itself to CSV (`RoadProfile.to_csv`).
 
-Only numpy is needed.
+Left and right.  `generate_road` has three modes (details there): "delayed" (the default),
+two independent tracks left and right, the rear wheels on the front tracks delayed by
+wheelbase / v; "independent", four independent tracks; and "coherent", left and right
+tracks whose coherence is that of an isotropic road surface (Dodds & Robson 1973,
+`isotropic_cross_ratio`), the rear wheels again on the front tracks delayed.  Independent
+left and right tracks differ, at the long wavelengths near n1, by sqrt(2) times the track's
+4.0 cm standard deviation (5.7 cm RMS, class D) over the 1.6 m track width: a quasi-static roll input that
+measured roads do not have (they are coherent between the wheel paths at long wavelengths
+and incoherent at short ones).
+
+Default: "delayed".  Decision: the shipped configuration is the paper's stated setup, and
+the paper (Sec. II.B) gives the road of *one single wheel* by eq. (10) and then "two
+different random road profiles ... for the left and right sides", the rear ones by the
+phase delay of the vehicle length: two eq. (10) tracks, with no left-right coherence model.
+That is "delayed".  "coherent" is the more realistic road and is one option away
+(``--road-mode coherent``); ``mr-cosim compare --evidence`` shows what it changes.
+
+numpy, and scipy.special for the Bessel function of the coherence model.
 """
 
 from __future__ import annotations
@@ -40,11 +57,16 @@ __all__ = [
     "ISO8608_G0",
     "DEFAULT_N1",
     "DEFAULT_WHEELBASE",
+    "DEFAULT_TRACK_WIDTH",
+    "ROAD_MODES",
     "iso8608_psd",
     "iso8608_temporal_psd",
     "road_model_psd",
     "road_model_variance",
     "road_model_track",
+    "isotropic_cross_ratio",
+    "isotropic_coherence",
+    "coherent_tracks",
     "RoadProfile",
     "generate_road",
 ]
@@ -79,8 +101,16 @@ ISO8608_G0: Mapping[str, float] = MappingProxyType(
 DEFAULT_N1 = 0.01
 #: Default wheelbase l_f + l_r of the paper's vehicle [m] (1.2496 m + 1.4984 m).
 DEFAULT_WHEELBASE = 2.748
+#: Default distance B between the left and right wheel paths of the "coherent" road [m]:
+#: the front track width b_f = 1.615 m of the paper's vehicle
+#: (``vehicle_fmu.physics.VehicleParams.track_front``; the rear track b_r is 1.61 m).
+#: Decision: the front width, because the rear wheels run on the front tracks, delayed
+#: (a rear track 5 mm narrower is not modelled: the wheel paths are those of the front).
+DEFAULT_TRACK_WIDTH = 1.615
 
-_MODES = ("delayed", "independent", "measured")
+#: The random-road modes of `generate_road`; "delayed" is the default.
+ROAD_MODES = ("delayed", "independent", "coherent")
+_MODES = ROAD_MODES + ("measured",)
 _KMH_PER_MPS = 3.6  # 1 m/s = 3.6 km/h
 
 PathLike = Union[str, os.PathLike]
@@ -238,6 +268,68 @@ def road_model_variance(road_class: str = "D", n1: float = DEFAULT_N1) -> float:
     return math.pi * ISO8608_N0**2 * g0 / (2.0 * n1)
 
 
+def isotropic_cross_ratio(n, track_width: float = DEFAULT_TRACK_WIDTH, n1: float = DEFAULT_N1):
+    """Cross-spectrum of two parallel tracks of an isotropic road over the one-track PSD.
+
+    Model: the isotropic road surface (Dodds & Robson 1973, "The description of road
+    surface roughness", J. Sound Vib. 31(2), 175-183; Kamash & Robson 1978, "The
+    application of isotropy in road surface modelling", J. Sound Vib. 57(1), 89-100): the
+    surface's statistics do not depend on direction, so its two-sided 2-D displacement
+    spectrum S2 depends only on the wavenumber magnitude kappa [cycle/m].  The tracks are
+    lines of the surface B apart; the one-track spectrum and the cross-spectrum of the two
+    tracks at wavenumber n along them are::
+
+        S1(n)  = integral S2(sqrt(n**2 + m**2)) dm                     (m over the real line)
+        S12(n) = integral S2(sqrt(n**2 + m**2)) exp(j 2 pi m B) dm     (real: S2 is even in m)
+
+    For the one-track PSD of eq. (10), G(n) = n0**2 G0 / (n**2 + n1**2) (`road_model_psd`
+    at f = n v, divided by v), S2 = D (kappa**2 + n1**2)**(-3/2) gives it:
+    with nt = sqrt(n**2 + n1**2), integral (nt**2 + m**2)**(-3/2) dm = 2 / nt**2, so
+    S1 = 2 D / nt**2 (D = n0**2 G0 / 4 for the one-sided G = 2 S1).  The cross-spectrum,
+    with integral_0^inf cos(a m) (m**2 + nt**2)**(-3/2) dm = (a / nt) K1(a nt)
+    (Basset's integral, DLMF 10.32.11, nu = 1), is S12 = 2 D a K1(a nt) / nt, and::
+
+        gamma(n) = S12(n) / S1(n) = a nt K1(a nt),   a = 2 pi B,   nt = sqrt(n**2 + n1**2)
+
+    K1 the modified Bessel function of the second kind, order 1.  gamma is real, in (0, 1),
+    falls from 1 at long wavelengths (x K1(x) -> 1 as x -> 0) to 0 at short ones
+    (~ sqrt(pi x / 2) exp(-x)); the left and right PSDs are equal, so the coherence is
+    gamma**2 (`isotropic_coherence`).  B = 1.615 m, n1 = 0.01 cycle/m: gamma = 0.985 at
+    n = 0, 0.594 at 0.1 cycle/m, 0.273 at 0.2, 0.019 at 0.5.  tests/unit/test_road.py
+    checks gamma against the 2-D integrals done numerically.
+
+    Parameters
+    ----------
+    n : float or array_like  [cycle/m]
+        Spatial frequencies along the tracks, each finite and >= 0.
+    track_width : float  [m]
+        Distance B between the two wheel paths, > 0.
+    n1 : float  [cycle/m]
+        Lower spatial cut-off of eq. (10), > 0.
+
+    Returns
+    -------
+    float or numpy.ndarray
+        gamma(n), same shape as `n`.
+    """
+    from scipy.special import k1
+
+    b = _positive("track_width", track_width, "m")
+    n1 = _positive("n1", n1, "cycle/m")
+    n_arr = np.asarray(n, dtype=float)
+    if not np.all(np.isfinite(n_arr)) or np.any(n_arr < 0.0):
+        raise UsageError("n must be finite and >= 0 cycle/m")
+    x = 2.0 * math.pi * b * np.hypot(n_arr, n1)  # a nt > 0
+    return _as_output(x * k1(x), n)
+
+
+def isotropic_coherence(n, track_width: float = DEFAULT_TRACK_WIDTH, n1: float = DEFAULT_N1):
+    """Coherence |S12|**2 / (S11 S22) = gamma(n)**2 of the left and right tracks of an
+    isotropic road (`isotropic_cross_ratio`, same parameters); what
+    ``scipy.signal.coherence`` estimates from the two tracks of a "coherent" road."""
+    return _as_output(np.asarray(isotropic_cross_ratio(n, track_width, n1)) ** 2, n)
+
+
 # --------------------------------------------------------------------------------------
 # generator
 # --------------------------------------------------------------------------------------
@@ -331,6 +423,101 @@ def road_model_track(
     return np.asarray(q, dtype=float)
 
 
+def coherent_tracks(
+    n_steps: int,
+    dt: float,
+    speed: float,
+    road_class: str = "D",
+    n1: float = DEFAULT_N1,
+    track_width: float = DEFAULT_TRACK_WIDTH,
+    rngs=None,
+) -> np.ndarray:
+    """Left and right tracks of eq. (10) with the isotropic coherence, at t_k = k * dt.
+
+    Each track alone has exactly the law of `road_model_track` (the sampled eq. (10)
+    process started at 0); between them the cross-spectrum is gamma(n) times the PSD,
+    gamma of `isotropic_cross_ratio` at n = f / v.
+
+    Method: spectral synthesis of a common and two own parts, z_L = A + B_L, z_R = A + B_R,
+    A, B_L, B_R independent, on a circular grid of M samples (numpy FFT):
+
+    * the stationary sampled eq. (10) track (an AR(1) sequence, `road_model_track`) has the
+      one-sided PSD, on f in [0, 1 / (2 dt)],
+      S(f) = 2 dt sigma**2 (1 - phi**2) / (1 - 2 phi cos(2 pi f dt) + phi**2), which is
+      the continuous G(f) of `road_model_psd` summed over its aliases f + j / dt;
+    * the cross-spectrum of the sampled tracks is likewise C(f) = sum_j gamma G(|f + j/dt|),
+      summed over the aliases while gamma is not negligible (gamma G <= G: 0 <= C <= S);
+    * A gets the PSD C, B_L and B_R each S - C: each track has the PSD S, the pair the
+      cross-spectrum C, i.e. the coherence (C / S)**2, which is gamma(f / v)**2 wherever
+      the aliases of gamma are negligible (a sample spacing v dt below about 1 m);
+    * each part is white N(0, 1) noise of M samples, rfft, times sqrt(PSD * fs / 2), irfft:
+      a stationary Gaussian sequence whose covariance is the M-periodic sum of the wanted
+      one.  The first n_steps + 1 samples are used; M >= n_steps + 1 + 20 / (a dt)
+      (a = 2 pi n1 v), so the wrapped-around covariance is below exp(-20) of the variance.
+
+    Start: z[k] - phi**k z[0] for each track, phi = exp(-a dt).  For an AR(1) sequence this
+    is exactly the sequence started at 0 with the same innovations, as `road_model_track`
+    starts: the vehicle starts on a level road.
+
+    Cost O(M log M); M grows as 1 / speed for a given dt (about 65 000 for 20 s at 1 ms
+    and 40 km/h).
+
+    Parameters
+    ----------
+    n_steps, dt, speed, road_class, n1
+        As `road_model_track`.
+    track_width : float  [m]
+        Distance between the wheel paths, > 0 (`DEFAULT_TRACK_WIDTH`).
+    rngs : sequence of three numpy.random.Generator, optional
+        Sources of the common, the left and the right part (M N(0, 1) draws each);
+        default three ``default_rng()``.
+
+    Returns
+    -------
+    numpy.ndarray  [m]
+        Shape (n_steps + 1, 2): left, right; row 0 is 0.
+    """
+    if isinstance(n_steps, bool) or not isinstance(n_steps, numbers.Integral) or n_steps < 1:
+        raise UsageError(f"n_steps must be an integer >= 1 but was {n_steps!r}")
+    dt = _positive("dt", dt, "s")
+    v = _positive("speed", speed, "m/s")
+    n1 = _positive("n1", n1, "cycle/m")
+    track_width = _positive("track_width", track_width, "m")
+    var = road_model_variance(road_class, n1)
+    g0 = ISO8608_G0[_road_class(road_class)]
+    if rngs is None:
+        rngs = [np.random.default_rng() for _ in range(3)]
+    a = 2.0 * math.pi * n1 * v  # [1/s]
+    phi = math.exp(-a * dt)
+    n_out = int(n_steps) + 1
+    m = 1 << (n_out + int(math.ceil(20.0 / (a * dt)))).bit_length()  # power of 2
+    fs = 1.0 / dt
+    f = np.fft.rfftfreq(m, dt)  # 0 .. fs / 2
+    # the sampled track's one-sided PSD (AR(1) spectrum = aliased G)
+    s_track = 2.0 * dt * var * -math.expm1(-2.0 * a * dt) / (
+        1.0 - 2.0 * phi * np.cos(2.0 * math.pi * f * dt) + phi * phi)
+    # the sampled cross-spectrum: sum over the aliases f + j fs while gamma matters
+    # (gamma(n) < exp(-45) G-relative for 2 pi B |n| > 50)
+    j_max = int(math.ceil(50.0 * v / (2.0 * math.pi * track_width * fs))) + 1
+    cross = np.zeros_like(f)
+    for j in range(-j_max, j_max + 1):
+        fj = np.abs(f + j * fs)
+        cross += isotropic_cross_ratio(fj / v, track_width, n1) * (
+            ISO8608_N0 ** 2 * g0 * v / (fj * fj + (n1 * v) ** 2))
+    cross = np.minimum(cross, s_track)  # rounding only: gamma G <= G termwise
+    scale = fs / 2.0
+    amp_common = np.sqrt(cross * scale)
+    amp_own = np.sqrt((s_track - cross) * scale)
+    common, left, right = (np.fft.rfft(r.standard_normal(m)) for r in rngs)
+    z_left = np.fft.irfft(amp_common * common + amp_own * left, m)[:n_out]
+    z_right = np.fft.irfft(amp_common * common + amp_own * right, m)[:n_out]
+    decay = phi ** np.arange(n_out, dtype=float)  # phi**k
+    out = np.empty((n_out, 2))
+    out[:, 0] = z_left - decay * z_left[0]
+    out[:, 1] = z_right - decay * z_right[0]
+    return out
+
+
 def _delayed(time: np.ndarray, track: np.ndarray, delay: float) -> np.ndarray:
     """track(t - delay) by linear interpolation; track[0] is held for t < delay.
 
@@ -368,24 +555,33 @@ def generate_road(
     wheelbase: float = DEFAULT_WHEELBASE,
     mode: str = "delayed",
     n1: float = DEFAULT_N1,
+    track_width: float = DEFAULT_TRACK_WIDTH,
 ) -> "RoadProfile":
     """Random ISO 8608 road for the four wheels from the model of eq. (10).
 
-    The left and right tracks are independent realisations of `road_model_track`.  Random
-    streams: ``numpy.random.SeedSequence(seed).spawn(4)`` gives four independent child
-    seeds, one ``numpy.random.default_rng`` each, used for FL, FR, RL, RR; in "delayed" mode
-    only the first two are used, so FL and FR are the same in both modes.
+    Every track alone has the law of `road_model_track`.  Random streams:
+    ``numpy.random.SeedSequence(seed).spawn(4)`` gives four independent child seeds, one
+    ``numpy.random.default_rng`` each.  "independent" uses them for FL, FR, RL, RR;
+    "delayed" only the first two, so FL and FR are the same in both modes; "coherent" the
+    first three, for its common, left and right parts (`coherent_tracks`).
 
     Modes
     -----
-    "delayed" (the paper's Sec. II.B)
-        The rear wheels run on the front tracks, delayed by wheelbase / v:
+    "delayed" (the default: the paper's Sec. II.B, see the module docstring)
+        The left and right tracks are independent realisations of `road_model_track`.  The
+        rear wheels run on the front tracks, delayed by wheelbase / v:
         RL(t) = FL(t - delay), RR(t) = FR(t - delay), by linear interpolation for delays
         that are not a whole number of steps.  Every track starts at 0 at the point where
         the front wheels are at t = 0 (so all four wheels start at rest without a kick);
         behind that point the road is level, so the rear wheels see 0 for t < delay.
     "independent"
         Four independent tracks (no wheelbase filtering).
+    "coherent"
+        The left and right tracks of an isotropic road surface (Dodds & Robson 1973),
+        `track_width` apart: each has the PSD of eq. (10), their coherence is
+        `isotropic_coherence` (near 1 at long wavelengths, 0.35 at 0.1 cycle/m, 0 at short
+        wavelengths), generated by spectral synthesis (`coherent_tracks`); the rear wheels
+        on the front tracks delayed, as "delayed".
 
     Parameters
     ----------
@@ -401,11 +597,15 @@ def generate_road(
     seed : int
         Seed >= 0; same seed, same road.
     wheelbase : float  [m]
-        Distance front to rear axle (default l_f + l_r = 2.748 m), > 0; used by "delayed".
+        Distance front to rear axle (default l_f + l_r = 2.748 m), > 0; used by "delayed"
+        and "coherent".
     mode : str
-        "delayed" or "independent".
+        "delayed", "independent" or "coherent" (`ROAD_MODES`).
     n1 : float  [cycle/m]
         Lower spatial cut-off of eq. (10), > 0.
+    track_width : float  [m]
+        Distance between the left and right wheel paths (default the front track width
+        b_f = 1.615 m, `DEFAULT_TRACK_WIDTH`), > 0; used by "coherent".
 
     Returns
     -------
@@ -418,25 +618,33 @@ def generate_road(
     seed = _seed(seed)
     wheelbase = _positive("wheelbase", wheelbase, "m")
     n1 = _positive("n1", n1, "cycle/m")
-    if mode not in ("delayed", "independent"):
-        raise UsageError(f"mode must be 'delayed' or 'independent' but was {mode!r}")
+    track_width = _positive("track_width", track_width, "m")
+    if mode not in ROAD_MODES:
+        raise UsageError(
+            f"mode must be one of {', '.join(repr(m) for m in ROAD_MODES)} but was {mode!r}")
 
     v = speed_kmh / _KMH_PER_MPS  # [m/s]
     n_steps = max(1, int(math.ceil(duration / dt - 1e-9)))
     time = np.arange(n_steps + 1, dtype=float) * dt
     streams = [np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(4)]
 
-    n_tracks = 2 if mode == "delayed" else 4
     tracks = np.empty((n_steps + 1, 4))
-    for j in range(n_tracks):
-        tracks[:, j] = road_model_track(n_steps, dt, v, road_class, n1, streams[j])
-    if mode == "delayed":
+    if mode == "coherent":
+        tracks[:, :2] = coherent_tracks(n_steps, dt, v, road_class, n1, track_width,
+                                        streams[:3])
+    else:
+        for j in range(2 if mode == "delayed" else 4):
+            tracks[:, j] = road_model_track(n_steps, dt, v, road_class, n1, streams[j])
+    if mode in ("delayed", "coherent"):
         delay = wheelbase / v  # [s]
         tracks[:, 2] = _delayed(time, tracks[:, 0], delay)  # RL(t) = FL(t - delay)
         tracks[:, 3] = _delayed(time, tracks[:, 1], delay)  # RR(t) = FR(t - delay)
+        left_right = "" if mode == "delayed" else (
+            f", left and right coherent as an isotropic surface (Dodds & Robson 1973), "
+            f"track width {track_width!r} m")
         source = (
-            f"eq. (10) filtered white noise, ISO 8608 class {road_class}, n1 = {n1!r} cycle/m, "
-            f"rear = front delayed by wheelbase {wheelbase!r} m / speed"
+            f"eq. (10) filtered white noise, ISO 8608 class {road_class}, n1 = {n1!r} cycle/m"
+            f"{left_right}, rear = front delayed by wheelbase {wheelbase!r} m / speed"
         )
     else:
         source = (
@@ -469,8 +677,9 @@ class RoadProfile:
     seed : int or None
         Seed of a generated road, None otherwise.
     mode : str
-        "delayed" (rear = front delayed), "independent" (four random tracks) or
-        "measured" (four measured tracks).
+        "delayed" (rear = front delayed), "independent" (four random tracks), "coherent"
+        (left and right coherent, rear = front delayed) or "measured" (four measured
+        tracks).
     source : str
         One-line description of where the data come from.
 

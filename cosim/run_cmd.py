@@ -28,8 +28,12 @@ def add_parser(sub) -> None:
     p.add_argument("--road-class", default="D", help="ISO 8608 class A..H (default: D)")
     p.add_argument("--speed-kmh", type=float, default=40.0, help="vehicle speed (default: 40)")
     p.add_argument("--seed", type=int, default=1, help="road seed (default: 1)")
-    p.add_argument("--road-mode", default="delayed", choices=("delayed", "independent"),
-                   help="rear wheels on the front tracks delayed, or four independent tracks")
+    p.add_argument("--road-mode", default="delayed",
+                   choices=("delayed", "independent", "coherent"),
+                   help="independent left and right tracks, the rear wheels on the front "
+                        "tracks delayed (default, the paper's); or four independent tracks; "
+                        "or left and right coherent as an isotropic road (Dodds & Robson "
+                        "1973), the rear wheels on them delayed")
     p.add_argument("--road-csv", help="a measured road profile (CSV) instead of ISO 8608")
     p.add_argument("--duration", type=float, default=20.0, help="simulated time [s] (default 20)")
     p.add_argument("--step", type=float, default=0.001, help="communication step [s] "

@@ -53,7 +53,7 @@ def add_parser(subparsers):
                                                         "(default: 20)")
     p.add_argument("--step", metavar="VALUES", help="communication steps [s] "
                                                     "(default: 0.001)")
-    p.add_argument("--road-mode", metavar="VALUES", help="delayed, independent")
+    p.add_argument("--road-mode", metavar="VALUES", help="delayed, independent, coherent")
     p.add_argument("--algorithm", metavar="VALUES", help="gauss-seidel, jacobi")
     p.add_argument("--alpha", metavar="VALUES", help="controller.alpha")
     p.add_argument("--i-max", metavar="VALUES",

@@ -45,6 +45,7 @@ import numpy as np
 from cosim.car import CORNERS
 from cosim.errors import UsageError
 from cosim.metrics import METRICS
+from cosim.road import ROAD_MODES
 
 __all__ = ["RUN_FIELDS", "DEFAULTS", "ALIASES", "ALPHA_STUDY", "METRIC_NAMES", "Dimension",
            "parse_values", "parse_seeds", "load_config", "known_name", "normalise_spec",
@@ -307,6 +308,9 @@ def normalise_spec(spec: dict) -> dict:
         out["road_class"] = str(out["road_class"]).upper()
         for key in ("scenario", "road_mode", "algorithm"):
             out[key] = str(out[key])
+        if out["road_mode"] not in ROAD_MODES:
+            raise UsageError(f"road_mode must be one of {', '.join(ROAD_MODES)} but was "
+                             f"{out['road_mode']!r}")
     except (TypeError, ValueError) as exc:
         raise UsageError(str(exc)) from None
     out.update(extra)

@@ -5,12 +5,17 @@ import math
 
 import numpy as np
 import pytest
-from scipy.signal import welch
+from scipy.signal import coherence, welch
 
 from cosim.road import (
+    DEFAULT_TRACK_WIDTH,
+    DEFAULT_WHEELBASE,
     ISO8608_G0,
+    ROAD_MODES,
     RoadProfile,
     generate_road,
+    isotropic_coherence,
+    isotropic_cross_ratio,
     iso8608_psd,
     iso8608_temporal_psd,
     road_model_psd,
@@ -75,6 +80,10 @@ def test_spectrum_matches_iso8608(long_class_d):
     fs = 1.0 / 0.005
     f, pxx = welch(long_class_d.tracks.T, fs=fs, nperseg=2048)  # one-sided, density
     pxx = pxx.mean(axis=0)  # 4 independent tracks, ~300 Welch segments in all
+    _assert_spectrum_matches_iso8608(f, pxx)
+
+
+def _assert_spectrum_matches_iso8608(f, pxx):
     band = (f >= 0.5) & (f <= 20.0)
     iso = iso8608_temporal_psd(f[band], "D", V40)
     # expected mean log10 ratio over these bins: model vs ISO -0.0005 (f^2/(f^2 + (n1 v)^2),
@@ -152,7 +161,7 @@ def test_long_run_variance_through_generate_road():
 # wheel geometry: delay, independence
 # --------------------------------------------------------------------------------------
 def test_starts_at_zero_all_wheels():
-    for mode in ("delayed", "independent"):
+    for mode in ("delayed", "independent", "coherent"):
         p = generate_road(mode=mode)
         np.testing.assert_array_equal(p.tracks[0], np.zeros(4))  # q(0) = 0 by design
         np.testing.assert_array_equal(p.sample(0.0), np.zeros(4))
@@ -200,6 +209,180 @@ def test_left_right_and_independent_tracks_uncorrelated(long_class_d):
     assert abs(_increment_corr(delayed.tracks[:, 0], delayed.tracks[:, 1])) < 0.02  # FL vs FR
     # the front tracks use the same streams in both modes (documented)
     np.testing.assert_array_equal(delayed.tracks[:, :2], tr[:, :2])
+
+
+# --------------------------------------------------------------------------------------
+# the coherent road: isotropic surface (Dodds & Robson 1973)
+# --------------------------------------------------------------------------------------
+def _isotropic_2d(n, b, n1=0.01):
+    """One-track spectrum and cross-spectrum of tracks b apart, by numerical integration of
+    the isotropic 2-D spectrum S2(kappa) = (kappa^2 + n1^2)^(-3/2) across the tracks:
+    S1 = int S2(sqrt(n^2 + m^2)) dm, S12 = int S2(...) cos(2 pi m b) dm, m over the line."""
+    from scipy.integrate import quad
+    s2 = lambda m: (n * n + n1 * n1 + m * m) ** -1.5  # noqa: E731
+    s1 = 2.0 * quad(s2, 0.0, np.inf, epsabs=0.0, epsrel=1e-12, limit=200)[0]
+    # QAWF (Fourier integral over [0, inf)) for the oscillating cross term
+    s12 = 2.0 * quad(s2, 0.0, np.inf, weight="cos", wvar=2.0 * math.pi * b)[0]
+    return s1, s12
+
+
+@pytest.mark.parametrize("n", [0.0, 0.01, 0.05, 0.1, 0.2, 0.5])
+def test_isotropic_model_against_2d_integral(n):
+    s1, s12 = _isotropic_2d(n, DEFAULT_TRACK_WIDTH)
+    # the 2-D spectrum gives the one-track PSD of eq. (10): S1 proportional to 1/(n^2 + n1^2),
+    # the same shape as road_model_psd(f = n v) (whose ratio to it is constant)
+    assert s1 * (n * n + 0.01**2) == pytest.approx(2.0, rel=1e-9)
+    ratio_psd = road_model_psd(n * V40, "D", V40) / s1
+    assert ratio_psd == pytest.approx(road_model_psd(0.0, "D", V40) / _isotropic_2d(0.0, 1.0)[0],
+                                      rel=1e-9)
+    assert isotropic_cross_ratio(n) == pytest.approx(s12 / s1, rel=1e-7, abs=1e-12)
+    assert isotropic_coherence(n) == pytest.approx((s12 / s1) ** 2, rel=1e-7, abs=1e-12)
+
+
+def test_isotropic_model_other_width_and_limits():
+    # another width and cut-off, against the integral too
+    from scipy.integrate import quad
+    n, b, n1 = 0.07, 1.0, 0.02
+    s2 = lambda m: (n * n + n1 * n1 + m * m) ** -1.5  # noqa: E731
+    s1 = 2.0 * quad(s2, 0.0, np.inf, epsrel=1e-12)[0]
+    s12 = 2.0 * quad(s2, 0.0, np.inf, weight="cos", wvar=2.0 * math.pi * b)[0]
+    assert isotropic_cross_ratio(n, b, n1) == pytest.approx(s12 / s1, rel=1e-7)
+    # long wavelengths coherent, short ones not; the narrower the track the more coherent
+    g = isotropic_coherence(np.array([0.0, 0.1, 1.0]))
+    assert g[0] > 0.97 and g[2] < 1e-6 and np.all(np.diff(g) < 0)
+    assert isotropic_coherence(0.1, track_width=1.0) > isotropic_coherence(0.1, track_width=2.0)
+    with pytest.raises(ValueError, match=r"track_width must be > 0 m but was 0.0"):
+        isotropic_cross_ratio(0.1, track_width=0.0)
+    with pytest.raises(ValueError, match=r"n must be finite and >= 0 cycle/m"):
+        isotropic_cross_ratio(-0.1)
+
+
+def test_default_track_width_is_the_front_track_of_the_vehicle():
+    # the rear wheels run on the front tracks: the front track width b_f is the distance of
+    # the wheel paths; the wheelbase l_f + l_r likewise from the vehicle's parameters
+    from vehicle_fmu.physics import VehicleParams
+    params = VehicleParams()
+    assert DEFAULT_TRACK_WIDTH == params.track_front
+    assert DEFAULT_WHEELBASE == pytest.approx(params.wheelbase, rel=1e-12)
+
+
+@pytest.fixture(scope="module")
+def long_coherent_10ms():
+    """10 000 s (100 km) of class D at 36 km/h = 10 m/s, dt = 0.01 s: 0.1 m spacing."""
+    return generate_road("D", speed_kmh=36.0, duration=10_000.0, dt=0.01, seed=3,
+                         mode="coherent")
+
+
+@pytest.mark.parametrize("n", [0.03, 0.1, 0.2, 0.5])
+def test_coherent_road_coherence_matches_isotropic_model(long_coherent_10ms, n):
+    # Welch coherence of FL and FR, 4096-sample Hann segments (409.6 m, 488 of them with
+    # 50 % overlap), bins 0.00244 cycle/m apart; estimate and model averaged over the 8 or 9 bins
+    # within +-0.01 cycle/m of n. The estimate's variance, 2 g (1 - g)^2 / K for coherence g
+    # and K segments, is largest near g = 1/3 (n = 0.1: sd ~0.025 per bin, ~0.01 over the
+    # 8-9 partly correlated bins; seeds 1..8 gave sd 0.004..0.011 at these n) and its bias
+    # (1 - g)^2 / K is ~0.002: 0.05 is more than 4 sd. The n: 0.03 (g = 0.83), 0.1 (0.35),
+    # 0.2 (0.074): long to medium wavelengths where g is well inside (0, 1); 0.5 (0.0004):
+    # incoherent short wavelengths. Below 0.02 cycle/m the segments hold too few waves.
+    p = long_coherent_10ms
+    f, cxy = coherence(p.tracks[:, 0], p.tracks[:, 1], fs=100.0, nperseg=4096)
+    k = f / 10.0  # [cycle/m] at 10 m/s
+    sel = np.abs(k - n) <= 0.01
+    assert sel.sum() >= 8
+    assert cxy[sel].mean() == pytest.approx(isotropic_coherence(k[sel]).mean(), abs=0.05)
+
+
+def test_coherent_road_left_minus_right_variance(long_coherent_10ms):
+    # E[(zL - zR)^2] = 2 int_0^inf G(n) (1 - gamma(n)) dn, G(n) = n0^2 G0 / (n^2 + n1^2),
+    # by quad (with gamma = S12 / S1 from the 2-D integral it would be the same: tested
+    # above); independent tracks give 2 sigma^2 instead
+    from scipy.integrate import quad
+    g = lambda n: 0.01 * 1024e-6 / (n * n + 1e-4)  # noqa: E731
+    expected = 2.0 * quad(lambda n: g(n) * (1.0 - isotropic_cross_ratio(n)), 0.0, np.inf,
+                          limit=400)[0]
+    diff = long_coherent_10ms.tracks[:, 0] - long_coherent_10ms.tracks[:, 1]
+    # the difference decorrelates within a few metres: 100 km give ~1 % scatter; 5 %
+    assert diff.var() == pytest.approx(expected, rel=0.05)
+    assert math.sqrt(expected) == pytest.approx(0.0175, abs=0.001)  # 17.5 mm RMS
+    assert math.sqrt(2.0 * road_model_variance("D")) == pytest.approx(0.0567, abs=0.001)
+
+
+def test_coherent_road_each_track_matches_iso8608():
+    # 1600 s: per track as many Welch segments as the four 400 s tracks of the "independent"
+    # test, so the same tolerances hold for each track alone
+    p = generate_road("D", speed_kmh=40.0, duration=1600.0, dt=0.005, seed=7, mode="coherent")
+    for j in (0, 1):  # FL, FR (RL, RR are their delayed copies)
+        f, pxx = welch(p.tracks[:, j], fs=200.0, nperseg=2048)
+        _assert_spectrum_matches_iso8608(f, pxx)
+
+
+def test_coherent_road_variance_and_lag1_autocorrelation():
+    # each track alone is the sampled eq. (10) process: variance sigma^2, lag-1
+    # autocorrelation phi = exp(-a dt) exactly as road_model_track (test above)
+    p = generate_road("D", speed_kmh=40.0, duration=200_000.0, dt=0.5, seed=5, mode="coherent")
+    phi = math.exp(-2 * math.pi * 0.01 * V40 * 0.5)  # 0.705
+    var = road_model_variance("D")
+    for j in (0, 1):
+        x = p.tracks[:, j] - p.tracks[:, j].mean()
+        # N = 4e5: sd of rho1 sqrt((1 - phi^2)/N) = 0.0011, of the variance 0.34 %
+        assert np.dot(x[:-1], x[1:]) / np.dot(x, x) == pytest.approx(phi, abs=0.006), j
+        assert x.var() == pytest.approx(var, rel=0.02), j
+
+
+def test_coherent_road_rear_on_front_delayed_and_reproducible():
+    # 10 m/s, wheelbase 2.5 m -> 250 steps of 1 ms, as test_delay_integer_steps
+    p = generate_road(speed_kmh=36.0, wheelbase=2.5, duration=5.0, dt=0.001, seed=2,
+                      mode="coherent")
+    np.testing.assert_array_equal(p.tracks[0], np.zeros(4))  # starts level
+    np.testing.assert_array_equal(p.tracks[250:, 2:], p.tracks[:-250, :2])
+    np.testing.assert_array_equal(p.tracks[:251, 2:], 0.0)
+    assert p.mode == "coherent" and "isotropic" in p.source
+    q = generate_road(speed_kmh=36.0, wheelbase=2.5, duration=5.0, dt=0.001, seed=2,
+                      mode="coherent")
+    np.testing.assert_array_equal(p.tracks, q.tracks)  # same seed, same road
+    r = generate_road(speed_kmh=36.0, wheelbase=2.5, duration=5.0, dt=0.001, seed=3,
+                      mode="coherent")
+    assert not np.array_equal(p.tracks, r.tracks)
+
+
+def test_coherent_csv_round_trip(tmp_path):
+    p = generate_road(duration=2.0, dt=0.01, seed=4, mode="coherent")
+    q = read_road_csv(p.to_csv(tmp_path / "c.csv"))
+    np.testing.assert_array_equal(q.tracks, p.tracks)
+    assert (q.mode, q.source) == ("coherent", p.source)
+
+
+def test_default_road_mode_is_the_papers_delayed():
+    # decision (cosim/road.py docstring, docs/design.md): the shipped road is the paper's
+    # Sec. II.B setup, two eq. (10) tracks, rear = front delayed
+    import inspect
+
+    from cosim.build import DEFAULT_ROAD
+    from cosim.sweep.spec import DEFAULTS
+    assert ROAD_MODES == ("delayed", "independent", "coherent")
+    assert inspect.signature(generate_road).parameters["mode"].default == "delayed"
+    assert generate_road(duration=0.1).mode == "delayed"
+    assert DEFAULT_ROAD["mode"] == "delayed"
+    assert DEFAULTS["road_mode"] == "delayed"
+
+
+def test_cli_and_sweep_take_the_coherent_mode():
+    import argparse
+
+    from cosim import compare, run_cmd
+    from cosim.sweep.spec import normalise_spec
+    parser = argparse.ArgumentParser()
+    sub = parser.add_subparsers()
+    run_cmd.add_parser(sub)
+    compare.add_parser(sub)
+    assert parser.parse_args(["run", "--out", "x", "--road-mode", "coherent"]).road_mode == \
+        "coherent"
+    assert parser.parse_args(["run", "--out", "x"]).road_mode == "delayed"
+    assert parser.parse_args(["compare", "--road-mode", "coherent"]).road_mode == "coherent"
+    assert parser.parse_args(["compare"]).road_mode == "delayed"
+    assert normalise_spec({"road_mode": "coherent"})["road_mode"] == "coherent"
+    with pytest.raises(ValueError, match=r"road_mode must be one of delayed, independent, "
+                                         r"coherent but was 'mirror'"):
+        normalise_spec({"road_mode": "mirror"})
 
 
 # --------------------------------------------------------------------------------------
@@ -259,7 +442,9 @@ def test_sample_interpolation_and_shapes():
         ({"n1": 0.0}, r"n1 must be > 0 cycle/m but was 0.0"),
         ({"seed": -1}, r"seed must be an integer >= 0 but was -1"),
         ({"seed": 1.5}, r"seed must be an integer >= 0 but was 1.5"),
-        ({"mode": "mirror"}, r"mode must be 'delayed' or 'independent' but was 'mirror'"),
+        ({"mode": "mirror"},
+         r"mode must be one of 'delayed', 'independent', 'coherent' but was 'mirror'"),
+        ({"track_width": -1.0}, r"track_width must be > 0 m but was -1.0"),
         ({"speed_kmh": "fast"}, r"speed_kmh must be a real number \[km/h\] but was 'fast'"),
     ],
 )
