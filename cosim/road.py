@@ -19,11 +19,12 @@ Left and right.  `generate_road` has three modes (details there): "delayed" (the
 two independent tracks left and right, the rear wheels on the front tracks delayed by
 wheelbase / v; "independent", four independent tracks; and "coherent", left and right
 tracks whose coherence is that of an isotropic road surface (Dodds & Robson 1973,
-`isotropic_cross_ratio`), the rear wheels again on the front tracks delayed.  Independent
-left and right tracks differ, at the long wavelengths near n1, by sqrt(2) times the track's
-4.0 cm standard deviation (5.7 cm RMS, class D) over the 1.6 m track width: a quasi-static roll input that
-measured roads do not have (they are coherent between the wheel paths at long wavelengths
-and incoherent at short ones).
+`isotropic_cross_ratio`), the rear wheels again on the front tracks delayed.  Each eq. (10)
+track wanders 4.0 cm RMS (class D) over tens of metres, so independent left and right
+tracks differ by sqrt(2) times that, 5.7 cm RMS, over the 1.6 m track width: a
+quasi-static roll input that measured roads do not have (they are coherent between the
+wheel paths at long wavelengths and incoherent at short ones).  On the coherent road the
+difference is 1.75 cm RMS (tests/unit/test_road.py).
 
 Default: "delayed".  Decision: the shipped configuration is the paper's stated setup, and
 the paper (Sec. II.B) gives the road of *one single wheel* by eq. (10) and then "two

@@ -280,7 +280,7 @@ def test_coherent_road_coherence_matches_isotropic_model(long_coherent_10ms, n):
     # within +-0.01 cycle/m of n. The estimate's variance, 2 g (1 - g)^2 / K for coherence g
     # and K segments, is largest near g = 1/3 (n = 0.1: sd ~0.025 per bin, ~0.01 over the
     # 8-9 partly correlated bins; seeds 1..8 gave sd 0.004..0.011 at these n) and its bias
-    # (1 - g)^2 / K is ~0.002: 0.05 is more than 4 sd. The n: 0.03 (g = 0.83), 0.1 (0.35),
+    # (1 - g)^2 / K is ~0.002: 0.05 is more than 4 sd. The n: 0.03 (g = 0.82), 0.1 (0.35),
     # 0.2 (0.074): long to medium wavelengths where g is well inside (0, 1); 0.5 (0.0004):
     # incoherent short wavelengths. Below 0.02 cycle/m the segments hold too few waves.
     p = long_coherent_10ms
