@@ -8,8 +8,9 @@
 
 What makes a system of FMUs the car is defined here, once: its corners and component
 names, the Gauss-Seidel order, what a run records by default, how a road feeds the
-system's inputs (``road_FL`` ... ``road_RR``), and the paper's metrics as an observer of
-the run (:class:`cosim.metrics.MetricsObserver`). :func:`run` is a thin call on
+system's inputs (``road_FL`` ... ``road_RR``), and the paper's metrics and the ISO 2631-1
+comfort figures as observers of the run (:class:`cosim.metrics.MetricsObserver`,
+:class:`cosim.comfort.ComfortObserver`). :func:`run` is a thin call on
 :class:`cosim.master.Execution`, which knows none of it.
 """
 from __future__ import annotations
@@ -126,7 +127,10 @@ def run(system=DEFAULT_SYSTEM, scenario: Optional[str] = "combined", road=None,
     replace, timed, core, extrapolation, t0
         As :class:`cosim.master.Execution` and :meth:`~cosim.master.Execution.run`.
 
-    The metrics (:data:`cosim.metrics.METRICS`) are those whose signals the system has.
+    ``metrics`` holds the paper's metrics (:data:`cosim.metrics.METRICS`) and the ISO
+    2631-1 comfort figures (:data:`cosim.comfort.UNITS`: Wk-weighted body heave and
+    corners, We-weighted pitch and roll; RMS, VDV, crest factor, MTVV), those whose signals
+    the system has; ``units`` their units.
     Faults are those of :meth:`cosim.master.Execution.run`: bad input raises
     ``ValueError`` before any FMU loads; a failed or interrupted run raises with the
     result up to there as the exception's ``result``.
@@ -148,14 +152,19 @@ def run_on(execution, *, scenario: Optional[str] = "combined", road=None, record
            progress: Optional[bool] = None, timed: bool = False):
     """:func:`run` on a system already read (:class:`cosim.master.Execution`): the car's
     defaults, its road and its metrics on the generic run."""
+    from cosim.comfort import SIGNALS as COMFORT_SIGNALS, ComfortObserver
     from cosim.metrics import METRICS, MetricsObserver
     ex = execution
     wanted = ex.present(DEFAULT_RECORD) if record is None else record
     metrics = [m for m in METRICS if ex.has(m.signal)]
+    observers = [MetricsObserver(metrics)] if metrics else []
+    comfort = ex.present(signal for _, signal, _, _ in COMFORT_SIGNALS)
+    if comfort:
+        observers.append(ComfortObserver(comfort, ex.step))
     # a system with its road inside (a RoadPlayback FMU) has no road inputs
     inputs = RoadInputs(road) if ex.system.inputs else None
     if order is None:
         order = tuple(n for n in DEFAULT_ORDER if n in ex.components)
     return ex.run(scenario=scenario, parameters=parameters, inputs=inputs, record=wanted,
-                  order=order, observers=[MetricsObserver(metrics)] if metrics else [],
+                  order=order, observers=observers,
                   out_dir=out_dir, progress=progress, timed=timed)

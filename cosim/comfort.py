@@ -364,7 +364,7 @@ def comfort_reactions(a_w: float) -> list:
 
 
 # --------------------------------------------------------------------------- the car
-CORNERS = ("FL", "FR", "RL", "RR")
+from cosim.car import CORNERS  # noqa: E402  (the car's corners, defined once)
 
 #: What :func:`metrics` evaluates: (name stem, signal, weighting, translational?).
 SIGNALS = (
@@ -430,7 +430,80 @@ def metrics(data: dict, dt: float | None = None, skip: float = 0.0, tau: float =
     return out
 
 
+class ComfortObserver:
+    """The comfort figures of :func:`metrics` while a run goes, in constant memory: an
+    observer for :meth:`cosim.master.Execution.run` (the car adds it, `cosim.car.run_on`).
+
+    Each of ``signals`` (those of :data:`SIGNALS` the system has) goes through its
+    frequency weighting as second-order sections whose state is carried from block to block
+    (from rest at the first point, as :func:`weight` filters a whole series), and the
+    weighted RMS, VDV, crest factor and MTVV are accumulated. ``metrics()`` equals
+    :func:`metrics` on the whole series (``tests/integration/test_master.py`` holds the
+    two equal), ``units()`` gives their units."""
+
+    def __init__(self, signals, step: float, tau: float = 1.0):
+        wanted = set(signals)
+        self._spec = [(stem, signal, weighting) for stem, signal, weighting, _ in SIGNALS
+                      if signal in wanted]
+        self.signals = tuple(signal for _, signal, _ in self._spec)
+        self.fs = 1.0 / float(step)
+        self._window = max(1, int(round(tau * self.fs)))
+        self._items = []
+
+    def bind(self, columns) -> None:
+        self._items = [{"stem": stem, "column": int(col),
+                        "sos": digital_sos(weighting, self.fs), "zi": None, "n": 0,
+                        "s2": 0.0, "s4": 0.0, "peak": 0.0, "tail": np.zeros(0),
+                        "window": -np.inf}
+                       for (stem, _, weighting), col in zip(self._spec, columns)]
+        for it in self._items:
+            it["zi"] = np.zeros((len(it["sos"]), 2))
+
+    def observe(self, k: int, times: np.ndarray, rows: np.ndarray) -> None:
+        from scipy.signal import sosfilt
+        for it in self._items:
+            x, it["zi"] = sosfilt(it["sos"], rows[:, it["column"]], zi=it["zi"])
+            x2 = x * x
+            it["n"] += len(x)
+            it["s2"] += float(np.sum(x2))
+            it["s4"] += float(np.sum(x2 * x2))
+            if len(x):
+                it["peak"] = max(it["peak"], float(np.max(np.abs(x))))
+            joined = np.concatenate([it["tail"], x2])
+            n = self._window
+            if len(joined) > n:  # windows of n samples that end in this block
+                c = np.concatenate([[0.0], np.cumsum(joined)])
+                it["window"] = max(it["window"], float(np.max(c[n:] - c[:-n])))
+            it["tail"] = joined[-n:]
+
+    def metrics(self) -> dict:
+        out = {}
+        for it in self._items:
+            if not it["n"]:
+                continue
+            r = math.sqrt(it["s2"] / it["n"])
+            mtvv = r if it["n"] <= self._window else math.sqrt(it["window"] / self._window)
+            figures = {"rms": r, "vdv": (it["s4"] / self.fs) ** 0.25,
+                       "crest": it["peak"] / r if r > 0 else math.nan, "mtvv": mtvv}
+            for kind, value in figures.items():
+                out[_name(it["stem"], kind)] = value
+        return out
+
+    def units(self) -> dict:
+        return {_name(it["stem"], kind): UNITS[_name(it["stem"], kind)]
+                for it in self._items for kind in _KINDS}
+
+    def close(self) -> None:
+        pass
+
+
+#: The comfort figures the compare report and a sweep's table show, in their order.
+HEADLINE = ("body_acc_wk_rms", "pitch_acc_we_rms", "roll_acc_we_rms", "body_acc_wk_vdv",
+            "pitch_acc_we_vdv", "roll_acc_we_vdv", "body_acc_wk_crest", "body_acc_wk_mtvv")
+
+
 __all__ = ["Weighting", "WEIGHTINGS", "COMFORT_REACTIONS", "UNITS", "SIGNALS",
            "get_weighting", "analogue_sections", "analogue", "weighting_factor",
            "weighting_db", "digital_sos", "weight", "weighted_rms", "vdv", "crest_factor",
-           "mtvv", "evaluate", "comfort_reactions", "metrics", "rms", "vdv_of", "mtvv_of"]
+           "mtvv", "evaluate", "comfort_reactions", "metrics", "rms", "vdv_of", "mtvv_of",
+           "ComfortObserver", "HEADLINE"]

@@ -77,22 +77,29 @@ class CompareResult:
     example: dict = field(default_factory=dict)  # controller -> time series of the 1st seed
     band: dict = field(default_factory=dict)  # controller -> per-seed RMS below BAND_HZ
 
-    def stats(self, controller: str) -> dict:
-        return {m: _mean_std([r[m] for r in self.runs[controller]]) for m in METRIC_NAMES}
+    def stats(self, controller: str, names=METRIC_NAMES) -> dict:
+        return {m: _mean_std([r[m] for r in self.runs[controller]]) for m in names}
 
-    def reduction(self, controller: str) -> dict:
+    @property
+    def comfort_names(self) -> tuple:
+        """The ISO 2631-1 figures (`cosim.comfort.HEADLINE`) that every run has."""
+        from cosim.comfort import HEADLINE
+        return tuple(m for m in HEADLINE
+                     if all(m in r for rows in self.runs.values() for r in rows))
+
+    def reduction(self, controller: str, names=METRIC_NAMES) -> dict:
         """Per-seed reduction against passive on the same road [%], mean and std."""
         out = {}
-        for m in METRIC_NAMES:
+        for m in names:
             ratios = [100.0 * (1.0 - c[m] / p[m])
                       for c, p in zip(self.runs[controller], self.runs["passive"])]
             out[m] = _mean_std(ratios)
         return out
 
-    def paired(self, a: str = "combined", b: str = "skyhook") -> dict:
+    def paired(self, a: str = "combined", b: str = "skyhook", names=METRIC_NAMES) -> dict:
         """Paired difference a - b on the same road, mean and std over seeds."""
         return {m: _mean_std([x[m] - y[m] for x, y in zip(self.runs[a], self.runs[b])])
-                for m in METRIC_NAMES}
+                for m in names}
 
     def band_stats(self) -> dict:
         """RMS below BAND_HZ per controller, and its reduction against passive [%]."""
@@ -113,9 +120,22 @@ class CompareResult:
             "reductions_vs_passive_percent": {c: self.reduction(c)
                                               for c in ("skyhook", "combined")},
             "band_limited": {"band_hz": BAND_HZ, **self.band_stats()},
+            "comfort_iso2631": self._comfort_json(),
             "seeds": list(self.seeds),
             "settings": self.settings,
         }
+
+
+    def _comfort_json(self) -> dict:
+        from cosim.comfort import UNITS as COMFORT_UNITS
+        names = self.comfort_names
+        if not names:
+            return {}
+        return {"units": {m: COMFORT_UNITS[m] for m in names},
+                "controllers": {c: self.stats(c, names) for c in CONTROLLERS},
+                "paired_combined_minus_skyhook": self.paired(names=names),
+                "reductions_vs_passive_percent": {c: self.reduction(c, names)
+                                                  for c in ("skyhook", "combined")}}
 
 
 def _mean_std(values) -> dict:
@@ -226,6 +246,33 @@ def markdown_table(result: CompareResult) -> str:
     return "\n".join(rows)
 
 
+def comfort_table(result: CompareResult) -> str:
+    """The ISO 2631-1 table beside the paper's unweighted one: frequency-weighted RMS, VDV,
+    crest factor and MTVV (`cosim.comfort`), mean ± std over the seeds, the reductions
+    against passive and the paired combined − skyhook. Empty when the runs have none."""
+    from cosim.comfort import UNITS as COMFORT_UNITS
+    names = result.comfort_names
+    if not names:
+        return ""
+    stats = {c: result.stats(c, names) for c in CONTROLLERS}
+    red = {c: result.reduction(c, names) for c in ("skyhook", "combined")}
+    paired = result.paired(names=names)
+    rows = ["| ISO 2631-1 figure | unit | passive | skyhook | combined | skyhook vs passive [%] | "
+            "combined vs passive [%] | combined − skyhook (paired) |",
+            "|---|---|---|---|---|---|---|---|"]
+    for m in names:
+        rows.append(f"| {m} | {COMFORT_UNITS[m]} | "
+                    + " | ".join(_fmt(stats[c][m]) for c in CONTROLLERS) + " | "
+                    + " | ".join(f"{red[c][m]['mean']:+.1f} ± {red[c][m]['std']:.1f}"
+                                 for c in ("skyhook", "combined"))
+                    + f" | {paired[m]['mean']:+.3g} ± {paired[m]['std']:.2g} |")
+    rows += ["", "Wk weights the body heave at the centre of gravity, We the pitch and roll "
+             "accelerations (ISO 2631-1 Table 3 and Annex A; `cosim.comfort`); VDV in "
+             "m/s^1.75 (rad/s^1.75), the crest factor is the peak over the weighted RMS, "
+             "MTVV the largest 1 s running RMS. The paper gives no weighted figures."]
+    return "\n".join(rows)
+
+
 def write_report(result: CompareResult, out_dir: Path, command: str = "", evidence=None,
                  convergence=None, format: str = "png", dpi: float = 150) -> dict:
     """``report.md``, ``compare.json`` and the figures (``format`` "png", "svg" or "pdf",
@@ -242,6 +289,9 @@ def write_report(result: CompareResult, out_dir: Path, command: str = "", eviden
     lines += [f"ISO 8608 class {s['road_class']}, {s['speed_kmh']:g} km/h, {s['duration']:g} s "
               f"per run, communication step {s['step'] * 1e3:g} ms ({s['algorithm']}), rear "
               f"wheels: {s['road_mode']} tracks.", "", markdown_table(result), ""]
+    weighted = comfort_table(result)
+    if weighted:
+        lines += ["## Ride comfort as ISO 2631-1 weighs it", "", weighted, ""]
     band = result.band_stats()
     lines += ["## Where the body modes are: RMS below 3 Hz", "",
               "| metric | passive | skyhook | combined | skyhook vs passive [%] | "

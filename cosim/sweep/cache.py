@@ -35,7 +35,8 @@ def record_problem(record, key: str, system_sha: Optional[str] = None,
     nulls); ``error`` a string or null (a string when failed), ``wall_time_s`` a number or
     null, ``worker`` a string or null where present. With ``system_sha`` its
     ``system_sha256`` must be that; with ``complete``, ``params`` must hold every run
-    field and an "ok" record every metric of the table (`cosim.metrics.METRICS`).
+    field and an "ok" record every metric of the table (`cosim.sweep.spec.METRIC_NAMES`: the
+    paper's and the ISO 2631-1 figures; a record from before the latter is computed again).
     """
     if not isinstance(record, dict):
         kind = {list: "an array", str: "a string", bool: "a boolean", type(None): "null"}.get(

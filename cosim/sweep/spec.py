@@ -43,6 +43,7 @@ from typing import Dict, List, Optional, Sequence
 import numpy as np
 
 from cosim.car import CORNERS, SWEEP_ALIASES, SWEEP_RENAME
+from cosim.comfort import HEADLINE as COMFORT_HEADLINE
 from cosim.errors import UsageError
 from cosim.metrics import METRICS
 from cosim.road import ROAD_MODES
@@ -63,8 +64,9 @@ DEFAULTS = {"scenario": "combined", "seed": 1, "road_class": "D", "speed_kmh": 4
 #: that are only another name for one parameter (the spec uses the long name): the car's
 #: (cosim.car).
 ALIASES, RENAME = SWEEP_ALIASES, SWEEP_RENAME
-#: The metrics of every run, in the order of the results table.
-METRIC_NAMES = tuple(m.name for m in METRICS)
+#: The metrics of every run, in the order of the results table: the paper's, then the ISO
+#: 2631-1 comfort figures (cosim.comfort.HEADLINE); any of them can be the alpha study's.
+METRIC_NAMES = tuple(m.name for m in METRICS) + COMFORT_HEADLINE
 #: The alpha study of ``mr-cosim sweep --alpha-study``: alpha 0.05 .. 0.95 in 0.05 steps,
 #: 8 seeds, the combined controller.
 ALPHA_STUDY = {"scenario": ["combined"], "controller.alpha": "0.05:0.95:19", "seeds": 8}
@@ -429,8 +431,7 @@ def validate(runs: Sequence[dict], system) -> None:
     FMU's business: a refused value is a failed run, recorded."""
     from fmpy import read_model_description
 
-    from cosim.system import parameter_problems
-    from cosim.system import open_system
+    from cosim.system import open_system, parameter_problems
     problems = []
     with open_system(system) as sysd:
         variables = {c.name: {v.name: v for v in read_model_description(str(c.fmu)).modelVariables}

@@ -148,12 +148,17 @@ def test_the_cli_warns_about_a_bad_record_and_writes_a_full_table(system_ssp, tm
 
 
 def test_record_problem_accepts_a_record_and_names_what_is_wrong():
+    from cosim.comfort import HEADLINE
     from cosim.metrics import METRICS
     from cosim.sweep import DEFAULTS, record_problem
     rec = {"key": "k", "status": "ok", "error": None, "params": dict(DEFAULTS),
-           "metrics": {m.name: 1.0 for m in METRICS}, "wall_time_s": 0.5, "worker": "local",
-           "system_sha256": "s"}
+           "metrics": {m: 1.0 for m in [x.name for x in METRICS] + list(HEADLINE)},
+           "wall_time_s": 0.5, "worker": "local", "system_sha256": "s"}
     assert record_problem(rec, "k", "s", complete=True) is None
+    # a record from before the comfort figures were in the table is computed again
+    old = {**rec, "metrics": {m.name: 1.0 for m in METRICS}}
+    assert record_problem(old, "k", "s", complete=True).startswith(
+        "an 'ok' record without the metrics body_acc_wk_rms")
     assert record_problem(rec, "k", "other") == "it was computed on another system " \
                                                  "(its system_sha256 differs)"
     assert record_problem({**rec, "status": "failed", "error": None}, "k") == \

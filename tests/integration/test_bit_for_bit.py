@@ -64,7 +64,8 @@ def test_series_are_those_of_the_earlier_code(system_ssp, recorded, scenario, al
     assert got["columns"] == want["columns"]
     if environment() == recorded["environment"]:
         assert got["sha256"] == want["sha256"]
-        assert got["metrics"] == want["metrics"]
+        # the metrics the fingerprints hold (runs since add the comfort figures beside them)
+        assert {k: got["metrics"][k] for k in want["metrics"]} == want["metrics"]
     else:
         for name, value in want["metrics"].items():
             assert math.isclose(got["metrics"][name], value, rel_tol=1e-9, abs_tol=1e-300), name

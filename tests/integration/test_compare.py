@@ -77,3 +77,20 @@ def test_cli_compare_json(system_ssp, tmp_path):
     doc = json.loads(proc.stdout)
     assert doc["controllers"]["combined"]["body_acc_rms"]["mean"] > 0
     assert (tmp_path / "report.md").exists() and (tmp_path / "compare.json").exists()
+
+
+def test_the_report_has_the_iso_2631_table_beside_the_unweighted_one(small, system_ssp,
+                                                                     tmp_path):
+    from cosim import comfort
+    from cosim.car import run
+    from cosim.road import generate_road
+    doc = small.to_json()["comfort_iso2631"]
+    assert set(doc["controllers"]["passive"]) == set(comfort.HEADLINE)
+    # the passive figure of seed 1, from the whole series of the same run made here
+    road = generate_road("D", 40.0, duration=1.0 + 0.001, dt=0.001, seed=1, mode="delayed")
+    series = run(system_ssp, scenario="passive", road=road, duration=1.0).data()
+    alone = comfort.metrics(series, dt=0.001)["body_acc_wk_rms"]
+    assert small.runs["passive"][0]["body_acc_wk_rms"] == pytest.approx(alone, rel=1e-9)
+    text = write_report(small, tmp_path)["report"].read_text()
+    assert "## Ride comfort as ISO 2631-1 weighs it" in text
+    assert all(f"| {m} | {comfort.UNITS[m]} |" in text for m in comfort.HEADLINE)

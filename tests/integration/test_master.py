@@ -50,8 +50,9 @@ def test_metrics_are_those_of_the_recorded_series(system_ssp):
     from cosim.metrics import metrics_from_series
     result = run(system_ssp, scenario="skyhook", road=_road(0.5), duration=0.5)
     again = metrics_from_series(result.data())
-    for key, value in result.metrics.items():
-        assert again[key] == pytest.approx(value, rel=1e-9), key
+    assert set(again) <= set(result.metrics)  # the comfort figures beside them
+    for key, value in again.items():
+        assert result.metrics[key] == pytest.approx(value, rel=1e-9), key
 
 
 @pytest.mark.parametrize("scenario", ["passive", "combined"])
@@ -300,3 +301,24 @@ def test_as_dataframe_names_what_it_needs(system_ssp, monkeypatch):
     with pytest.raises(ImportError, match="needs pandas, which is not installed: pip install "
                                           "pandas"):
         result.as_dataframe()
+
+
+def test_comfort_figures_while_the_run_goes_equal_those_of_the_whole_series(system_ssp,
+                                                                             tmp_path):
+    """ISO 2631-1 figures accumulated block by block (cosim.comfort.ComfortObserver, which
+    the car adds) against cosim.comfort.metrics on the whole recorded series."""
+    from cosim import comfort
+    record = DEFAULT_RECORD + tuple(f"vehicle.a_s_{c}" for c in ("FL", "FR", "RL", "RR"))
+    result = run(system_ssp, scenario="combined", road=_road(3.0, seed=4), duration=3.0,
+                 out_dir=tmp_path / "run", record=record)
+    batch = comfort.metrics(result.data(), dt=0.001)
+    assert set(batch) == set(comfort.UNITS)  # heave, pitch, roll and the four corners
+    for name, value in batch.items():
+        assert result.metrics[name] == pytest.approx(value, rel=1e-9), name
+        assert result.units[name] == comfort.UNITS[name]
+    summary = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert summary["metrics"] == pytest.approx(result.metrics, rel=1e-15)
+    # the paper's metrics are not moved by the comfort observer beside them
+    plain = run(system_ssp, scenario="combined", road=_road(3.0, seed=4), duration=3.0)
+    assert {k: plain.metrics[k] for k in ("body_acc_rms", "tyre_load_rms")} == \
+        {k: result.metrics[k] for k in ("body_acc_rms", "tyre_load_rms")}
