@@ -451,13 +451,20 @@ class ComfortObserver:
         self._items = []
 
     def bind(self, columns) -> None:
-        self._items = [{"stem": stem, "column": int(col),
-                        "sos": digital_sos(weighting, self.fs), "zi": None, "n": 0,
-                        "s2": 0.0, "s4": 0.0, "peak": 0.0, "tail": np.zeros(0),
-                        "window": -np.inf}
-                       for (stem, _, weighting), col in zip(self._spec, columns)]
-        for it in self._items:
-            it["zi"] = np.zeros((len(it["sos"]), 2))
+        self._items = []
+        for (stem, signal, weighting), col in zip(self._spec, columns):
+            try:
+                sos = digital_sos(weighting, self.fs)
+            except (ArithmeticError, ValueError) as exc:  # a sample rate the design cannot
+                # take (a step of 1e-12 s): no figures for it, said once
+                import logging
+                logging.getLogger("cosim").warning(
+                    "no ISO 2631-1 figures of %s at %g Hz: %s", signal, self.fs, exc)
+                continue
+            self._items.append({"stem": stem, "column": int(col), "sos": sos,
+                                "zi": np.zeros((len(sos), 2)), "n": 0, "s2": 0.0,
+                                "s4": 0.0, "peak": 0.0, "tail": np.zeros(0),
+                                "window": -np.inf})
 
     def observe(self, k: int, times: np.ndarray, rows: np.ndarray) -> None:
         from scipy.signal import sosfilt

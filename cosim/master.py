@@ -36,7 +36,7 @@ from cosim.lifecycle import (Interrupted, OutputFolder, check_signals, deferred_
                              os_error_message, temporary_directory)
 from cosim.observers import (CsvRecorder, EnvelopeObserver, MemoryRecorder, ProgressObserver,
                              read_result_csv)
-from cosim.params import ParameterError
+from cosim.params import ParameterError, positive
 from cosim.system import (SystemDescriptionError, _did_you_mean, check_system, open_system,
                           parameter_problems, parameter_set)
 
@@ -272,14 +272,6 @@ def check_room(n_rows: int, n_columns: int, out_dir=None, interval: float = 0.0)
                          "another folder")
 
 
-def _positive(name, value, unit):
-    """``value`` as a float if it is a finite number > 0, else ValueError naming it."""
-    if not (isinstance(value, (int, float)) and not isinstance(value, bool)
-            and math.isfinite(value) and value > 0):
-        raise UsageError(f"{name} must be a finite number > 0 {unit} but was {value}")
-    return float(value)
-
-
 def _steps(duration: float, step: float, what: str = "duration") -> int:
     n = round(duration / step)
     if n < 1 or abs(n * step - duration) > 1e-9 * max(1.0, duration):
@@ -422,8 +414,8 @@ class Execution:
                  output_interval: Optional[float] = None, core: str = "auto",
                  replace: Optional[dict] = None):
         self._called = _time.perf_counter()
-        self.step = _positive("step", step, "s")
-        self.duration = _positive("duration", duration, "s")
+        self.step = positive("step", step, "s")
+        self.duration = positive("duration", duration, "s")
         if algorithm not in ALGORITHMS:
             raise UsageError(f"algorithm must be one of {', '.join(ALGORITHMS)} but was "
                              f"{algorithm!r}")
@@ -440,7 +432,7 @@ class Execution:
             core, t0
         self.n_steps = _steps(self.duration, self.step)
         self.every = 1 if output_interval is None else _steps(
-            _positive("output_interval", output_interval, "s"), self.step, "output_interval")
+            positive("output_interval", output_interval, "s"), self.step, "output_interval")
         self.source = system
         self.replace = dict(replace or {})
         self._stack = contextlib.ExitStack()
@@ -632,9 +624,11 @@ class Execution:
                                                              con.start_connector)
             slot((con.start_element, con.start_connector))
         record_cols = [(n, self._resolve(n, "record", index, sources, slot)) for n in record]
-        for obs in observers:
-            obs.bind([self._resolve(n, "signal", index, sources, slot) for n in obs.signals])
+        columns_of = [[self._resolve(n, "signal", index, sources, slot) for n in obs.signals]
+                      for obs in observers]
         check_room(n_steps // every + 1, len(record_cols) + 1, out_dir, step * every)
+        for obs, cols in zip(observers, columns_of):
+            obs.bind(cols)
         values = np.zeros(len(index))
         external = self._feed(inputs, index)
 

@@ -22,12 +22,14 @@ accepts and the value.
 from __future__ import annotations
 
 import math
+import numbers
 import re
 from typing import Optional
 
 from cosim.errors import UsageError
 
-__all__ = ["Text", "ParameterError", "check_value", "parse_text", "describe_accepted"]
+__all__ = ["Text", "ParameterError", "check_value", "parse_text", "describe_accepted",
+           "positive"]
 
 
 class Text(str):
@@ -150,3 +152,14 @@ def check_value(var, value, name: Optional[str] = None):
     if (lo is not None and value < float(lo)) or (hi is not None and value > float(hi)):
         raise _refuse(name, var, value)
     return value
+
+
+def positive(name: str, value, unit: str = "") -> float:
+    """``value`` as a float if it is a finite number > 0 (an ``int`` or ``float``, not a
+    ``bool``), else a `UsageError` naming it, its unit and the value: the one check of a
+    step, a duration, a speed, a tolerance, wherever they enter."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Real) \
+            or not math.isfinite(value) or not value > 0:
+        raise UsageError(f"{name} must be a finite number > 0{' ' + unit if unit else ''} "
+                         f"but was {value!r}")
+    return float(value)

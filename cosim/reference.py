@@ -94,6 +94,7 @@ from controller_fmu import observer as obs
 from cosim.car import COMPONENTS, CORNERS, DAMPERS, DEFAULT_RECORD
 from cosim.errors import UsageError
 from cosim.metrics import METRICS, metrics_from_series
+from cosim.params import positive
 from cosim.road import RoadProfile
 from damper_fmu import physics as damper
 from vehicle_fmu import physics as vehicle
@@ -777,14 +778,6 @@ class _Road:
         return out
 
 
-def _positive(name: str, value, unit: str) -> float:
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real) \
-            or not math.isfinite(value) or not value > 0:
-        raise UsageError(f"{name} must be a finite number > 0{' ' + unit if unit else ''} but "
-                         f"was {value!r}")
-    return float(value)
-
-
 def _record_names() -> Tuple[str, ...]:
     names = tuple(f"road_{c}" for c in CORNERS)
     names += tuple(f"vehicle.{n}" for n in vehicle.OUTPUT_NAMES)
@@ -842,11 +835,11 @@ def simulate_reference(scenario, road: Optional[RoadProfile], duration: float,
         A bad argument or parameter, named with the allowed range and the value.
     """
     started = _time.perf_counter()
-    duration = _positive("duration", duration, "s")
+    duration = positive("duration", duration, "s")
     if sample_period is not None:
-        sample_period = _positive("sample_period", sample_period, "s")
-    rtol = _positive("rtol", rtol, "")
-    atol = _positive("atol", atol, "")
+        sample_period = positive("sample_period", sample_period, "s")
+    rtol = positive("rtol", rtol, "")
+    atol = positive("atol", atol, "")
     if method not in ("RK45", "DOP853", "RK23"):
         raise UsageError(f"method must be 'RK45', 'DOP853' or 'RK23' but was {method!r}")
     setup = resolve_parameters(scenario, parameters, sample_period, system)

@@ -50,6 +50,7 @@ import numpy as np
 
 from cosim.car import CORNERS, TRACK_COLUMNS
 from cosim.errors import UsageError
+from cosim.params import positive
 
 __all__ = [
     "CORNERS",
@@ -130,14 +131,6 @@ def _real(name: str, value, unit: str) -> float:
     return value
 
 
-def _positive(name: str, value, unit: str) -> float:
-    """Return `value` as a finite float > 0 or raise a ValueError naming it."""
-    value = _real(name, value, unit)
-    if not value > 0.0:
-        raise UsageError(f"{name} must be > 0 {unit} but was {value!r}")
-    return value
-
-
 def _road_class(road_class) -> str:
     """Return the upper-case ISO 8608 class letter or raise a ValueError."""
     if isinstance(road_class, str) and road_class.upper() in ISO8608_G0:
@@ -210,7 +203,7 @@ def iso8608_temporal_psd(f, road_class: str = "D", speed: float = 40.0 / 3.6):
     float or numpy.ndarray  [m^2/Hz]
         G(f), same shape as `f`.
     """
-    v = _positive("speed", speed, "m/s")
+    v = positive("speed", speed, "m/s")
     f_arr = _frequencies("f", f, "Hz")
     return _as_output(iso8608_psd(f_arr / v, road_class) / v, f)
 
@@ -238,8 +231,8 @@ def road_model_psd(f, road_class: str = "D", speed: float = 40.0 / 3.6, n1: floa
         G(f), same shape as `f`.
     """
     g0 = ISO8608_G0[_road_class(road_class)]
-    v = _positive("speed", speed, "m/s")
-    n1 = _positive("n1", n1, "cycle/m")
+    v = positive("speed", speed, "m/s")
+    n1 = positive("n1", n1, "cycle/m")
     f_arr = np.asarray(f, dtype=float)
     if not np.all(np.isfinite(f_arr)) or np.any(f_arr < 0.0):
         raise UsageError("f must be finite and >= 0 Hz")
@@ -265,7 +258,7 @@ def road_model_variance(road_class: str = "D", n1: float = DEFAULT_N1) -> float:
     float  [m^2]
     """
     g0 = ISO8608_G0[_road_class(road_class)]
-    n1 = _positive("n1", n1, "cycle/m")
+    n1 = positive("n1", n1, "cycle/m")
     return math.pi * ISO8608_N0**2 * g0 / (2.0 * n1)
 
 
@@ -315,8 +308,8 @@ def isotropic_cross_ratio(n, track_width: float = DEFAULT_TRACK_WIDTH, n1: float
     """
     from scipy.special import k1
 
-    b = _positive("track_width", track_width, "m")
-    n1 = _positive("n1", n1, "cycle/m")
+    b = positive("track_width", track_width, "m")
+    n1 = positive("n1", n1, "cycle/m")
     n_arr = np.asarray(n, dtype=float)
     if not np.all(np.isfinite(n_arr)) or np.any(n_arr < 0.0):
         raise UsageError("n must be finite and >= 0 cycle/m")
@@ -405,9 +398,9 @@ def road_model_track(
     """
     if isinstance(n_steps, bool) or not isinstance(n_steps, numbers.Integral) or n_steps < 1:
         raise UsageError(f"n_steps must be an integer >= 1 but was {n_steps!r}")
-    dt = _positive("dt", dt, "s")
-    v = _positive("speed", speed, "m/s")
-    n1 = _positive("n1", n1, "cycle/m")
+    dt = positive("dt", dt, "s")
+    v = positive("speed", speed, "m/s")
+    n1 = positive("n1", n1, "cycle/m")
     var = road_model_variance(road_class, n1)  # sigma**2 = pi n0^2 G0 / (2 n1)
     if rng is None:
         rng = np.random.default_rng()
@@ -480,10 +473,10 @@ def coherent_tracks(
     """
     if isinstance(n_steps, bool) or not isinstance(n_steps, numbers.Integral) or n_steps < 1:
         raise UsageError(f"n_steps must be an integer >= 1 but was {n_steps!r}")
-    dt = _positive("dt", dt, "s")
-    v = _positive("speed", speed, "m/s")
-    n1 = _positive("n1", n1, "cycle/m")
-    track_width = _positive("track_width", track_width, "m")
+    dt = positive("dt", dt, "s")
+    v = positive("speed", speed, "m/s")
+    n1 = positive("n1", n1, "cycle/m")
+    track_width = positive("track_width", track_width, "m")
     var = road_model_variance(road_class, n1)
     g0 = ISO8608_G0[_road_class(road_class)]
     if rngs is None:
@@ -613,13 +606,13 @@ def generate_road(
     RoadProfile
     """
     road_class = _road_class(road_class)
-    speed_kmh = _positive("speed_kmh", speed_kmh, "km/h")
-    duration = _positive("duration", duration, "s")
-    dt = _positive("dt", dt, "s")
+    speed_kmh = positive("speed_kmh", speed_kmh, "km/h")
+    duration = positive("duration", duration, "s")
+    dt = positive("dt", dt, "s")
     seed = _seed(seed)
-    wheelbase = _positive("wheelbase", wheelbase, "m")
-    n1 = _positive("n1", n1, "cycle/m")
-    track_width = _positive("track_width", track_width, "m")
+    wheelbase = positive("wheelbase", wheelbase, "m")
+    n1 = positive("n1", n1, "cycle/m")
+    track_width = positive("track_width", track_width, "m")
     if mode not in ROAD_MODES:
         raise UsageError(
             f"mode must be one of {', '.join(repr(m) for m in ROAD_MODES)} but was {mode!r}")
@@ -733,7 +726,7 @@ class RoadProfile:
         if self.road_class is not None:
             object.__setattr__(self, "road_class", _road_class(self.road_class))
         if self.speed is not None:
-            object.__setattr__(self, "speed", _positive("RoadProfile.speed", self.speed, "m/s"))
+            object.__setattr__(self, "speed", positive("RoadProfile.speed", self.speed, "m/s"))
         if self.seed is not None:
             object.__setattr__(self, "seed", _seed(self.seed))
         if self.mode not in _MODES:

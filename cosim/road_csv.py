@@ -15,7 +15,8 @@ import numpy as np
 from cosim.car import TRACK_COLUMNS
 from cosim.errors import UsageError
 from cosim.road import (_KMH_PER_MPS, DEFAULT_WHEELBASE, SIDE_COLUMNS, PathLike, RoadProfile,
-                        _delayed, _positive)
+                        _delayed)
+from cosim.params import positive
 
 __all__ = ["read_road_csv"]
 
@@ -81,8 +82,8 @@ def read_road_csv(
     path = Path(path)
     name = str(path)
     if speed_kmh is not None:
-        speed_kmh = _positive("speed_kmh", speed_kmh, "km/h")
-    wheelbase = _positive("wheelbase", wheelbase, "m")
+        speed_kmh = positive("speed_kmh", speed_kmh, "km/h")
+    wheelbase = positive("wheelbase", wheelbase, "m")
     meta, header, header_line = _read_head(path, name)
 
     if header is None:

@@ -44,6 +44,7 @@ import zipfile
 from pathlib import Path
 from typing import Dict, Optional, Tuple
 
+from cosim.car import CORNERS
 from cosim.system import (FMU_TYPE, SSD_FILE_NAME, Component, Connection, System,
                           SystemDescriptionError, check_system)
 
@@ -78,7 +79,6 @@ __all__ = [
     "build_native_system_ssps",
 ]
 
-CORNERS = ("FL", "FR", "RL", "RR")
 #: Name of the SSD and of its system; the archive is ``<SYSTEM_NAME>.ssp``.
 SYSTEM_NAME = "FullVehicle"
 SSP_FILE_NAME = f"{SYSTEM_NAME}.ssp"

@@ -75,13 +75,18 @@ def open_loop(fmu: Path, inputs: Dict[str, np.ndarray], parameters: dict, n_step
     from fmpy.fmi2 import FMU2Slave
 
     from cosim.archive import extract
+    from cosim.fmi import free_python_fmu, instantiate_python_fmu
     from cosim.lifecycle import make_temporary_directory
     md = read_model_description(str(fmu))
+    python_fmu = (md.generationTool or "").startswith("PythonFMU")
     unzip = extract(fmu, make_temporary_directory("twins") / "fmu", kind="FMU")
     inst = FMU2Slave(guid=md.guid, unzipDirectory=unzip,
                      modelIdentifier=md.coSimulation.modelIdentifier, instanceName="twin")
     try:
-        inst.instantiate()
+        if python_fmu:  # counted: pythonfmu's PyState at process exit (cosim.fmi)
+            instantiate_python_fmu(inst.dll, inst.instantiate)
+        else:
+            inst.instantiate()
         variables = {v.name: v for v in md.modelVariables}
         for name, value in parameters.items():
             var = variables[name]
@@ -108,7 +113,10 @@ def open_loop(fmu: Path, inputs: Dict[str, np.ndarray], parameters: dict, n_step
             inst.doStep(k * step, step)
             rows.append(inst.getReal(out_vrs))
         inst.terminate()
-        inst.freeInstance()
+        if python_fmu:
+            free_python_fmu(inst.dll, inst.freeInstance)
+        else:
+            inst.freeInstance()
     finally:
         inst.freeLibrary()
         shutil.rmtree(unzip.parent, ignore_errors=True)

@@ -60,6 +60,7 @@ from urllib.parse import unquote, urlparse
 from xml.sax.saxutils import escape as _xml_escape, quoteattr as _xml_attr
 
 from cosim.errors import UsageError
+from cosim.system import _did_you_mean
 from cosim.validate_child import (CHECKS as BEHAVIOUR_SEVERITIES, GROUPS,
                                   MULTI_INSTANCE_GROUPS, PROBE_GROUPS)
 
@@ -2087,12 +2088,6 @@ def _walk(system, prefix: str):
 
 def _dotted(a: Optional[str], b: Optional[str]) -> str:
     return b or "" if not a else f"{a}.{b}" if b else a
-
-
-def _did_you_mean(name: str, candidates) -> str:
-    import difflib
-    close = difflib.get_close_matches(name, list(candidates), n=1, cutoff=0.6)
-    return f"; did you mean {close[0]!r}?" if close else ""
 
 
 def _compare_units(where, a, a_name, b, b_name, problems, conversions) -> None:

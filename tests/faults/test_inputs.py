@@ -410,7 +410,8 @@ def test_a_road_value_of_1e300_gives_strict_json_with_the_reason(system_ssp, tmp
 
 def test_run_result_summary_is_strict(system_ssp):
     from cosim.car import run
-    result = run(system_ssp, duration=0.01)
+    from cosim.road import generate_road
+    result = run(system_ssp, duration=0.01, road=generate_road(duration=0.02))
     result.metrics["body_acc_rms"] = float("nan")
     summary = result.summary()
     _strict(json.dumps(summary, allow_nan=False))

@@ -251,7 +251,7 @@ def test_isotropic_model_other_width_and_limits():
     g = isotropic_coherence(np.array([0.0, 0.1, 1.0]))
     assert g[0] > 0.97 and g[2] < 1e-6 and np.all(np.diff(g) < 0)
     assert isotropic_coherence(0.1, track_width=1.0) > isotropic_coherence(0.1, track_width=2.0)
-    with pytest.raises(ValueError, match=r"track_width must be > 0 m but was 0.0"):
+    with pytest.raises(ValueError, match=r"track_width must be a finite number > 0 m but was 0.0"):
         isotropic_cross_ratio(0.1, track_width=0.0)
     with pytest.raises(ValueError, match=r"n must be finite and >= 0 cycle/m"):
         isotropic_cross_ratio(-0.1)
@@ -431,21 +431,21 @@ def test_sample_interpolation_and_shapes():
     [
         ({"road_class": "Z"}, r"road_class must be one of the ISO 8608 classes 'A'..'H'.*'Z'"),
         ({"road_class": 4}, r"road_class must be one of .*'A'..'H'.* but was 4"),
-        ({"speed_kmh": -3.0}, r"speed_kmh must be > 0 km/h but was -3.0"),
-        ({"speed_kmh": 0.0}, r"speed_kmh must be > 0 km/h but was 0.0"),
-        ({"speed_kmh": float("nan")}, r"speed_kmh must be a finite number \[km/h\] but was nan"),
-        ({"dt": 0.0}, r"dt must be > 0 s but was 0.0"),
-        ({"dt": -0.001}, r"dt must be > 0 s but was -0.001"),
-        ({"duration": 0.0}, r"duration must be > 0 s but was 0.0"),
-        ({"duration": -1.0}, r"duration must be > 0 s but was -1.0"),
-        ({"wheelbase": 0.0}, r"wheelbase must be > 0 m but was 0.0"),
-        ({"n1": 0.0}, r"n1 must be > 0 cycle/m but was 0.0"),
+        ({"speed_kmh": -3.0}, r"speed_kmh must be a finite number > 0 km/h but was -3.0"),
+        ({"speed_kmh": 0.0}, r"speed_kmh must be a finite number > 0 km/h but was 0.0"),
+        ({"speed_kmh": float("nan")}, r"speed_kmh must be a finite number > 0 km/h but was nan"),
+        ({"dt": 0.0}, r"dt must be a finite number > 0 s but was 0.0"),
+        ({"dt": -0.001}, r"dt must be a finite number > 0 s but was -0.001"),
+        ({"duration": 0.0}, r"duration must be a finite number > 0 s but was 0.0"),
+        ({"duration": -1.0}, r"duration must be a finite number > 0 s but was -1.0"),
+        ({"wheelbase": 0.0}, r"wheelbase must be a finite number > 0 m but was 0.0"),
+        ({"n1": 0.0}, r"n1 must be a finite number > 0 cycle/m but was 0.0"),
         ({"seed": -1}, r"seed must be an integer >= 0 but was -1"),
         ({"seed": 1.5}, r"seed must be an integer >= 0 but was 1.5"),
         ({"mode": "mirror"},
          r"mode must be one of 'delayed', 'independent', 'coherent' but was 'mirror'"),
-        ({"track_width": -1.0}, r"track_width must be > 0 m but was -1.0"),
-        ({"speed_kmh": "fast"}, r"speed_kmh must be a real number \[km/h\] but was 'fast'"),
+        ({"track_width": -1.0}, r"track_width must be a finite number > 0 m but was -1.0"),
+        ({"speed_kmh": "fast"}, r"speed_kmh must be a finite number > 0 km/h but was 'fast'"),
     ],
 )
 def test_generate_road_validation(kwargs, message):
@@ -458,7 +458,7 @@ def test_psd_validation():
         iso8608_psd(0.1, "Z")
     with pytest.raises(ValueError, match=r"n must be finite and > 0 cycle/m but contained 0.0"):
         iso8608_psd([0.1, 0.0], "D")
-    with pytest.raises(ValueError, match=r"speed must be > 0 m/s but was -1.0"):
+    with pytest.raises(ValueError, match=r"speed must be a finite number > 0 m/s but was -1.0"):
         iso8608_temporal_psd(1.0, "D", -1.0)
     with pytest.raises(ValueError, match=r"n_steps must be an integer >= 1 but was 0"):
         road_model_track(0, 0.001, V40)
@@ -495,7 +495,7 @@ def test_profile_metadata_validation():
     t, z = [0.0, 1.0], np.zeros((2, 4))
     with pytest.raises(ValueError, match=r"RoadProfile.mode must be one of .* but was 'x'"):
         RoadProfile(t, z, mode="x")
-    with pytest.raises(ValueError, match=r"RoadProfile.speed must be > 0 m/s but was -1.0"):
+    with pytest.raises(ValueError, match=r"RoadProfile.speed must be a finite number > 0 m/s but was -1.0"):
         RoadProfile(t, z, speed=-1.0)
     with pytest.raises(ValueError, match=r"RoadProfile.source must be a one-line string"):
         RoadProfile(t, z, source="a\nb")
@@ -623,7 +623,7 @@ GOOD_HEADER = "time,road_FL,road_FR,road_RL,road_RR\n"
         ("# mode: sideways\n" + GOOD_HEADER + "0,0,0,0,0\n1,0,0,0,0\n", {},
          r"bad.csv: RoadProfile.mode must be one of"),
         (GOOD_HEADER + "0,0,0,0,0\n1,0,0,0,0\n", {"speed_kmh": -3.0},
-         r"speed_kmh must be > 0 km/h but was -3.0"),
+         r"speed_kmh must be a finite number > 0 km/h but was -3.0"),
     ],
 )
 def test_csv_errors(tmp_path, text, kwargs, message):
