@@ -30,8 +30,8 @@ from cosim.lifecycle import (Interrupted, OutputFolder, check_signals, deferred_
                              os_error_message, temporary_directory)
 from cosim.metrics import METRICS
 from cosim.params import check_value
-from cosim.observers import (CsvRecorder, EnvelopeObserver, MemoryRecorder, MetricsObserver,
-                             ProgressObserver, read_result_csv)
+from cosim.observers import (ComfortObserver, CsvRecorder, EnvelopeObserver, MemoryRecorder,
+                             MetricsObserver, ProgressObserver, read_result_csv)
 from cosim.system import SystemDescriptionError, check_system, open_system, parameter_set
 
 DEFAULT_SYSTEM = Path("fmus") / "FullVehicle.ssp"
@@ -88,6 +88,9 @@ class RunResult:
     #: the unit of every recorded signal (from the FMUs' model descriptions) and of every
     #: metric, ``{"time": "s", "vehicle.a_g": "m/s2", "body_acc_rms": "m/s^2", ...}``
     units: dict = field(default_factory=dict)
+    #: ISO 2631-1 comfort figures (cosim.comfort: Wk of the body heave, We of pitch and
+    #: roll; weighted RMS, VDV, crest factor, MTVV), their units in ``units``
+    comfort: dict = field(default_factory=dict)
     _data: Optional[dict] = None
 
     def data(self) -> dict:
@@ -127,6 +130,7 @@ class RunResult:
         return strict_json({
             "status": self.status, "error": self.error, "time_reached": self.time_reached,
             "settings": _jsonable(asdict(self.settings)), "metrics": self.metrics,
+            "comfort": self.comfort,
             "n_steps": self.n_steps, "wall_time_s": self.wall_time_s,
             "timing": self.timing, "loop": self.loop, "units": self.units,
             "real_time_factor": (self.settings.duration / self.wall_time_s
@@ -459,7 +463,7 @@ def replace_components(sysd, replace: dict):
                                parameter_sets=parameter_sets, ssd_connectors=declared)
 
 
-def _units(record_cols, mds, sysd, metrics_obs) -> dict:
+def _units(record_cols, mds, sysd, metrics_obs, comfort_figures=()) -> dict:
     """The unit of each recorded signal (its FMU variable's, or that of the input a system
     connector drives) and of each metric."""
     from cosim.metrics import METRICS
@@ -476,6 +480,8 @@ def _units(record_cols, mds, sysd, metrics_obs) -> dict:
         units[name] = (getattr(var, "unit", None) or "") if var is not None else ""
     computed = set(metrics_obs.result())
     units.update({m.name: m.unit for m in METRICS if m.name in computed})
+    from cosim.comfort import UNITS as COMFORT_UNITS
+    units.update({name: COMFORT_UNITS[name] for name in comfort_figures})
     return units
 
 
@@ -594,7 +600,8 @@ def _run_loaded(sysd, components, names_order, values_set, road, n_steps, step, 
     progress_obs = ProgressObserver(n_steps, settings.scenario or "run", enabled=progress)
     display_obs = EnvelopeObserver([n for n, _ in record_cols], [i for _, i in record_cols],
                                    n_steps + 1)
-    observers = [recorder, metrics_obs, progress_obs, display_obs]
+    comfort_obs = ComfortObserver(dict(wanted), step)
+    observers = [recorder, metrics_obs, progress_obs, display_obs, comfort_obs]
 
     started = _time.perf_counter()
     marks = {}
@@ -683,12 +690,13 @@ def _run_loaded(sysd, components, names_order, values_set, road, n_steps, step, 
         reached = getattr(failure, "time", None)
         if reached is None or isinstance(failure, OSError):
             reached = recorder.last_time
+    comfort_figures = comfort_obs.result()
     result = RunResult(settings=settings, metrics=metrics_obs.result(), n_steps=n_steps,
                        wall_time_s=wall, timing=timing, status=status, error=error,
                        time_reached=reached,
                        csv_path=csv_path, loop=loop or getattr(failure, "loop", None),
-                       display=display_obs.data(),
-                       units=_units(record_cols, mds, sysd, metrics_obs),
+                       display=display_obs.data(), comfort=comfort_figures,
+                       units=_units(record_cols, mds, sysd, metrics_obs, comfort_figures),
                        _data=recorder.data() if isinstance(recorder, MemoryRecorder) else None)
     if out_dir is not None:
         (out_dir / "summary.json").write_text(json.dumps(result.summary(), indent=2,

@@ -15,6 +15,7 @@ vector at each (one row per point; the loop hands over a block of steps at a tim
 from __future__ import annotations
 
 import io
+import math
 import sys
 from pathlib import Path
 
@@ -212,6 +213,63 @@ class EnvelopeObserver:
         out = {"time": self._time[:used].copy()}
         for j, name in enumerate(self.names):
             out[name] = (self._lo[:used, j].copy(), self._hi[:used, j].copy())
+        return out
+
+    def close(self) -> None:
+        pass
+
+
+class ComfortObserver:
+    """ISO 2631-1 comfort figures (:mod:`cosim.comfort`) while the run goes: each signal
+    through its frequency weighting (second-order sections, state carried from block to
+    block, from rest at the first point), and the weighted RMS, VDV, crest factor and MTVV
+    accumulated in constant memory. ``result()`` is what ``cosim.comfort.metrics`` gives
+    for the whole recorded series (``tests/unit/test_comfort.py`` holds the two equal)."""
+
+    def __init__(self, signals: dict, step: float, tau: float = 1.0):
+        """``signals``: ``{signal name: column}`` of the value vector; those of
+        ``comfort.SIGNALS`` are evaluated, the others ignored."""
+        from cosim import comfort
+        self.fs = 1.0 / float(step)
+        self._window = max(1, int(round(tau * self.fs)))
+        self._items = []
+        for stem, signal, weighting, _ in comfort.SIGNALS:
+            if signal in signals:
+                sos = comfort.digital_sos(weighting, self.fs)
+                self._items.append({"stem": stem, "column": int(signals[signal]), "sos": sos,
+                                    "zi": np.zeros((len(sos), 2)), "n": 0, "s2": 0.0,
+                                    "s4": 0.0, "peak": 0.0, "tail": np.zeros(0),
+                                    "window": -np.inf})
+
+    def observe(self, k: int, times: np.ndarray, rows: np.ndarray) -> None:
+        from scipy.signal import sosfilt
+        for it in self._items:
+            x, it["zi"] = sosfilt(it["sos"], rows[:, it["column"]], zi=it["zi"])
+            x2 = x * x
+            it["n"] += len(x)
+            it["s2"] += float(np.sum(x2))
+            it["s4"] += float(np.sum(x2 * x2))
+            if len(x):
+                it["peak"] = max(it["peak"], float(np.max(np.abs(x))))
+            joined = np.concatenate([it["tail"], x2])
+            n = self._window
+            if len(joined) > n:  # windows of n samples that end in this block
+                c = np.concatenate([[0.0], np.cumsum(joined)])
+                it["window"] = max(it["window"], float(np.max(c[n:] - c[:-n])))
+            it["tail"] = joined[-n:]
+
+    def result(self) -> dict:
+        from cosim import comfort
+        out = {}
+        for it in self._items:
+            if not it["n"]:
+                continue
+            r = math.sqrt(it["s2"] / it["n"])
+            mtvv = r if it["n"] <= self._window else math.sqrt(it["window"] / self._window)
+            figures = {"rms": r, "vdv": (it["s4"] / self.fs) ** 0.25,
+                       "crest": it["peak"] / r if r > 0 else math.nan, "mtvv": mtvv}
+            for kind, value in figures.items():
+                out[comfort._name(it["stem"], kind)] = value
         return out
 
     def close(self) -> None:

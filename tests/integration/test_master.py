@@ -281,7 +281,8 @@ def test_the_result_as_fmpy_takes_it_with_units(system_ssp, tmp_path):
              .modelVariables}
     assert result.units["vehicle.a_g"] == plant["a_g"] == "m/s2"
     assert result.units["road_FL"] == plant["road_FL"] == "m"
-    assert set(result.units) == set(array.dtype.names) | set(result.metrics)
+    assert set(result.units) == set(array.dtype.names) | set(result.metrics) | set(
+        result.comfort)
     summary = json.loads((tmp_path / "run" / "summary.json").read_text())
     assert summary["units"] == result.units
 
@@ -299,3 +300,22 @@ def test_as_dataframe_names_what_it_needs(system_ssp, monkeypatch):
     with pytest.raises(ImportError, match="needs pandas, which is not installed: pip install "
                                           "pandas"):
         result.as_dataframe()
+
+
+def test_comfort_figures_while_the_run_goes_equal_those_of_the_whole_series(system_ssp,
+                                                                             tmp_path):
+    """ISO 2631-1 figures accumulated block by block (ComfortObserver) against
+    cosim.comfort.metrics on the whole recorded series (the batch form)."""
+    from cosim import comfort
+    result = run(system_ssp, scenario="combined", road=_road(3.0, seed=4), duration=3.0,
+                 out_dir=tmp_path / "run")
+    memory = run(system_ssp, scenario="combined", road=_road(3.0, seed=4), duration=3.0)
+    batch = comfort.metrics(memory.data(), dt=0.001)
+    assert set(batch) == set(result.comfort) == {
+        f"{stem}_{kind}" for stem in ("body_acc_wk", "pitch_acc_we", "roll_acc_we")
+        for kind in ("rms", "vdv", "crest", "mtvv")}
+    for name, value in batch.items():
+        assert result.comfort[name] == pytest.approx(value, rel=1e-9), name
+        assert result.units[name] == comfort.UNITS[name]
+    summary = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert summary["comfort"] == pytest.approx(result.comfort, rel=1e-15)
