@@ -46,7 +46,8 @@ from typing import Protocol, Sequence
 
 import numpy as np
 
-from cosim.fmi import STATUS_NAMES, Callbacks
+from cosim.fmi import (STATUS_NAMES, Callbacks, free_python_fmu,
+                       instantiate_python_fmu)
 from cosim.lifecycle import check_signals
 
 log = logging.getLogger("cosim")
@@ -399,18 +400,24 @@ class FmuSlave:
                               instanceName=name)
         self._callbacks = Callbacks(self._log)
         self._state = "loaded"
-        self._fmu.instantiate(callbacks=self._callbacks.struct, loggingOn=True)
-        self._state = "instantiated"
+        #: a Python FMU (pythonfmu) takes the GIL in every call: the per-step calls keep
+        #: it held (ctypes.PyDLL) rather than release it (ctypes.CDLL) only to have it
+        #: taken back; any other FMU is called with the GIL released, as fmpy does
+        self.python_fmu = (self.md.generationTool or "").startswith("PythonFMU")
         self._dll = self._fmu.dll
+
+        def instantiate():
+            self._fmu.instantiate(callbacks=self._callbacks.struct, loggingOn=True)
+        if self.python_fmu:  # counted: see cosim.fmi on pythonfmu at process exit
+            instantiate_python_fmu(self._dll, instantiate)
+        else:
+            instantiate()
+        self._state = "instantiated"
         self._c = self._fmu.component
         self._in_vr = self._out_vr = None
         #: seconds spent inside fmi2SetReal, fmi2DoStep and fmi2GetReal (timed=True only)
         self.fmi_time = 0.0
         self.timed = timed
-        #: a Python FMU (pythonfmu) takes the GIL in every call: the per-step calls keep
-        #: it held (ctypes.PyDLL) rather than release it (ctypes.CDLL) only to have it
-        #: taken back; any other FMU is called with the GIL released, as fmpy does
-        self.python_fmu = (self.md.generationTool or "").startswith("PythonFMU")
         calls = self._dll
         if self.python_fmu:
             calls = ctypes.PyDLL(self._dll._name, handle=self._dll._handle)
@@ -554,7 +561,10 @@ class FmuSlave:
                 except Exception:  # pragma: no cover - the free below must still happen
                     log.exception("%s: fmi2Terminate raised", self.name)
             if self._state != "loaded":
-                self._dll.fmi2FreeInstance(self._c)
+                if self.python_fmu:  # and its PyState, before the library is closed
+                    free_python_fmu(self._dll, lambda: self._dll.fmi2FreeInstance(self._c))
+                else:
+                    self._dll.fmi2FreeInstance(self._c)
             self._state = "freed"
             self._fmu.freeLibrary()
         finally:

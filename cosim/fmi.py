@@ -56,3 +56,67 @@ class Callbacks:
 
     def close(self):
         _sinks.pop(self.key, None)
+
+
+# ------------------------------------------------------- pythonfmu's PyState at process exit
+# pythonfmu (0.6.x to 0.7.0, since NTNU-IHB/PythonFMU#213) keeps a static
+# ``std::shared_ptr<PyState>`` in every FMU library and resets it from the library's
+# destructor (``__attribute__((destructor)) onLibraryUnload`` -> the exported
+# ``finalizePythonInterpreter``). A library that ``dlclose`` unloads runs that destructor
+# first and is fine. But the first pythonfmu library a process loads is not unloaded (the
+# others bind its STB_GNU_UNIQUE symbols, which makes it NODELETE), so it is finalised at
+# process exit, where glibc runs the shared_ptr's own destructor (an atexit handler, which
+# frees the 128-byte control block) *before* the library's destructor, which then
+# decrements a count inside the freed block. valgrind shows that write at every exit; what
+# it breaks depends on the heap's layout then: usually nothing, sometimes a free chunk's
+# list pointer, and glibc aborts ("corrupted double-linked list", "free(): corrupted
+# unsorted chunks": NTNU-IHB/PythonFMU#228, open). Loading more libraries (scipy.signal in
+# the run process) changed the layout enough to abort 2 of 40 interrupted runs.
+# The workaround: when the last instance of a pythonfmu library is freed, call its
+# ``finalizePythonInterpreter`` ourselves, while the shared_ptr is still alive. The PyState
+# goes (in a Python host it holds nothing: the interpreter was running before it), the
+# pointer is empty, and at exit the destructor and the hook both find nothing to release.
+# A later instance makes a new PyState (pythonfmu does that whenever the pointer is empty).
+_python_lock = threading.Lock()
+_python_instances: dict = {}  # library handle -> instances made by instantiate_python_fmu
+
+
+def _release_python_state(dll) -> None:
+    try:
+        release = dll.finalizePythonInterpreter
+    except AttributeError:  # a pythonfmu without the hook keeps no such pointer
+        return
+    release.argtypes, release.restype = [], None
+    release()
+
+
+def instantiate_python_fmu(dll, instantiate):
+    """``instantiate()`` (fmi2Instantiate of a pythonfmu FMU whose library ``dll`` is, a
+    ctypes library) with the instance counted, for :func:`free_python_fmu`; returns what
+    it returns. If it fails and the library has no other instance, its PyState is
+    released (pythonfmu makes it before it tries the instance)."""
+    with _python_lock:
+        try:
+            result = instantiate()
+        except BaseException:
+            if not _python_instances.get(dll._handle):
+                _release_python_state(dll)
+            raise
+        _python_instances[dll._handle] = _python_instances.get(dll._handle, 0) + 1
+        return result
+
+
+def free_python_fmu(dll, free_instance):
+    """``free_instance()`` (fmi2FreeInstance of an instance made by :func:`instantiate_python_fmu`);
+    after the library's last instance, its PyState is released (see above), before the
+    caller unloads the library. Returns what ``free_instance()`` returns."""
+    with _python_lock:
+        try:
+            return free_instance()
+        finally:
+            left = _python_instances.get(dll._handle, 0) - 1
+            if left > 0:
+                _python_instances[dll._handle] = left
+            else:
+                _python_instances.pop(dll._handle, None)
+                _release_python_state(dll)
