@@ -1128,9 +1128,14 @@ def _fmi2_schema():
 def _read_fmu_model(path: Path) -> Tuple[Optional[_Model], List[str]]:
     """The model description of an FMU file: (model, []) or (None, problems)."""
     from lxml import etree
+
+    from cosim.archive import ArchiveError, check_archive
     try:
+        check_archive(path, kind="FMU")  # the limits before a byte is unpacked
         with zipfile.ZipFile(path) as z:
             data = z.read("modelDescription.xml")
+    except ArchiveError as e:
+        return None, [f"the archive is refused: {e.reason}"]
     except (zipfile.BadZipFile, KeyError, OSError) as e:
         return None, [f"cannot read modelDescription.xml: {e}"]
     try:
@@ -1145,15 +1150,25 @@ def _static_checks(path: Path, out: _Checks):
     from lxml import etree
     import fmpy
 
+    from cosim.archive import ArchiveError, CorruptArchiveError, check_archive
+
     t = time.perf_counter()
-    if not zipfile.is_zipfile(path):
-        out.add("archive", "fail", "not a zip archive (an FMU is a ZIP file with "
-                "modelDescription.xml at its root)", time.perf_counter() - t)
+    try:  # cosim.archive's rules: a whole zip archive, safe entries, the unpacking limits
+        check_archive(path, kind="FMU")
+        refused = None
+    except CorruptArchiveError as e:  # not a zip archive, or a truncated or corrupt one
+        out.add("archive", "fail", e.reason, time.perf_counter() - t)
         out.skip(STATIC_CHECKS[1:], "the file is not an FMU")
         return None, "the file is not an FMU"
+    except ArchiveError as e:  # nothing of it is unpacked or read
+        refused = f"the archive is refused: {e.reason}"
     with zipfile.ZipFile(path) as z:
         names = z.namelist()
         problems = _archive_problems(path, z)
+    if refused:
+        out.add("archive", "fail", _listing(problems + [refused]), time.perf_counter() - t)
+        out.skip(STATIC_CHECKS[1:], "the archive is refused")
+        return None, "the archive is refused"
     if problems:
         out.add("archive", "fail", _listing(problems), time.perf_counter() - t)
     else:
@@ -2268,16 +2283,19 @@ def check_ssp(path, *, label: Optional[str] = None, experiment: Experiment = Exp
         else:
             archive = True
             problem = None
-            if not zipfile.is_zipfile(path):
-                problem = "not a zip archive"
-            else:
-                with zipfile.ZipFile(path) as z:
-                    if "SystemStructure.ssd" not in z.namelist():
-                        problem = "no SystemStructure.ssd at the root of the archive"
-                    else:
-                        from cosim.lifecycle import make_temporary_directory
-                        tmp = make_temporary_directory("validate")
-                        z.extractall(tmp)
+            from cosim.archive import (ArchiveError, CorruptArchiveError, check_archive,
+                                       extract)
+            try:  # cosim.archive's rules, before a byte is unpacked and again while unpacking
+                infos = check_archive(path, kind="SSP")
+                if "SystemStructure.ssd" not in {i.filename for i in infos}:
+                    problem = "no SystemStructure.ssd at the root of the archive"
+                else:
+                    from cosim.lifecycle import make_temporary_directory
+                    tmp = make_temporary_directory("validate")
+                    extract(path, tmp, kind="SSP")
+            except ArchiveError as e:
+                problem = e.reason if isinstance(e, CorruptArchiveError) else \
+                    f"the archive is refused: {e.reason}"
             if problem:
                 out.add("archive", "fail", problem, time.perf_counter() - t)
                 out.skip(SSP_CHECKS[1:], "the file is not an SSP")

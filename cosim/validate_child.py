@@ -257,10 +257,12 @@ class Context:
     """One FMU, extracted, with its model description and the plan of the run."""
 
     def __init__(self, fmu: str, workdir: str, plan: dict):
-        from fmpy import extract, read_model_description
+        from fmpy import read_model_description
+
+        from cosim.archive import extract  # the limits again while writing
         self.md = read_model_description(fmu, validate=False)
         self.cs = self.md.coSimulation
-        self.unzip = extract(fmu, unzipdir=os.path.join(workdir, "fmu"))
+        self.unzip = str(extract(fmu, os.path.join(workdir, "fmu"), kind="FMU"))
         self.plan = plan
         self.t0 = float(plan["start"])
         self.h = float(plan["step"])
@@ -1080,7 +1082,13 @@ def main(argv=None) -> int:
     with open(args.plan, encoding="utf-8") as f:
         plan = json.load(f)
     _LOG = _Log()
-    ctx = Context(args.fmu, args.workdir, plan)
+    from cosim.archive import ArchiveError
+    try:
+        ctx = Context(args.fmu, args.workdir, plan)
+    except ArchiveError as e:  # what unpacking found that the directory did not show
+        print(f"cannot unpack the FMU: {e.reason}", file=sys.stderr)
+        sys.stderr.flush()
+        os._exit(1)
     for name in [g for g in args.groups.split(",") if g]:
         emit({"group": name})
         _n_logged = 0

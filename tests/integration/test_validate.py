@@ -712,6 +712,82 @@ def test_a_file_that_is_not_a_zip(tmp_path, private_tmp):
     assert "not a zip archive" in checks["archive"]["message"]
 
 
+# cosim/archive.py's rules (its module docstring): an entry that unpacks to more than 1 MiB
+# at a compression ratio above 200 (MRSC_MAX_COMPRESSION_RATIO) is refused, so is a name
+# with a '..' component, and a copy cut short is named as truncated; nothing is unpacked.
+_ARCHIVE_REFERENCE = {"fmu": "FMI 2.0.4 §2.3", "ssp": "SSP 1.0"}
+
+
+def _refused(entry, kind):
+    """The archive check of ``entry``: failed, an error with the standard's reference, and
+    every other check skipped (nothing of the archive was unpacked or read)."""
+    checks = _checks(entry)
+    archive = checks["archive"]
+    assert archive["status"] == "fail" and archive["severity"] == "error"
+    assert archive["reference"].startswith(_ARCHIVE_REFERENCE[kind])
+    assert not entry["passed"] and entry["errors"] == 1
+    assert {c["status"] for n, c in checks.items() if n != "archive"} == {"skip"}
+    return archive["message"]
+
+
+def test_a_zip_bomb_fmu_is_an_archive_error_and_is_not_unpacked(lag, private_tmp):
+    zeros = 8 * 1024 ** 2  # deflate packs zeros about 1000 to 1: far above 200
+    fmu = lag("Bomb", extra={"resources/zeros.bin": bytes(zeros)})
+    with zipfile.ZipFile(fmu) as z:
+        info = z.getinfo("resources/zeros.bin")
+    assert info.file_size / info.compress_size > 200  # the fixture is what it should be
+    message = _refused(validate([fmu])["files"][0], "fmu")
+    assert "'resources/zeros.bin'" in message and "compression ratio" in message
+    assert "above the limit of 200" in message and "MRSC_MAX_COMPRESSION_RATIO" in message
+    assert list(private_tmp.iterdir()) == []
+
+
+def test_an_fmu_entry_that_would_leave_its_folder_is_refused(lag, private_tmp, tmp_path):
+    fmu = lag("Escape", extra={"resources/../../escaped.txt": b"out"})
+    with zipfile.ZipFile(fmu) as z:
+        assert "resources/../../escaped.txt" in z.namelist()  # zipfile kept the name
+    message = _refused(validate([fmu])["files"][0], "fmu")
+    assert "'resources/../../escaped.txt'" in message and "'..'" in message
+    assert not (fmu.parent.parent / "escaped.txt").exists()
+    assert list(private_tmp.iterdir()) == []
+
+
+def test_a_truncated_fmu_is_named_as_truncated(lag, private_tmp, tmp_path):
+    whole = lag("Lag").read_bytes()
+    fmu = tmp_path / "Cut.fmu"
+    fmu.write_bytes(whole[:len(whole) // 2])  # a copy cut short: no zip directory at its end
+    message = _refused(validate([fmu])["files"][0], "fmu")
+    assert "truncated" in message
+    assert list(private_tmp.iterdir()) == []
+
+
+def test_a_zip_bomb_ssp_is_an_archive_error_and_is_not_unpacked(system_ssp, tmp_path,
+                                                                private_tmp):
+    bomb = tmp_path / "Bomb.ssp"
+    with zipfile.ZipFile(system_ssp) as src, zipfile.ZipFile(bomb, "w",
+                                                             zipfile.ZIP_DEFLATED) as z:
+        z.writestr("SystemStructure.ssd", src.read("SystemStructure.ssd"))
+        z.writestr("resources/zeros.bin", bytes(8 * 1024 ** 2))
+    files = validate([bomb])["files"]
+    assert [f["kind"] for f in files] == ["ssp"]  # no FMU of it was looked at
+    message = _refused(files[0], "ssp")
+    assert "'resources/zeros.bin'" in message and "above the limit of 200" in message
+    assert list(private_tmp.iterdir()) == []
+
+
+def test_an_ssp_entry_that_would_leave_its_folder_is_refused(system_ssp, tmp_path,
+                                                             private_tmp):
+    escape = tmp_path / "Escape.ssp"
+    with zipfile.ZipFile(system_ssp) as src, zipfile.ZipFile(escape, "w") as z:
+        for info in src.infolist():
+            z.writestr(info, src.read(info))
+        z.writestr("../escaped.txt", b"out")
+    message = _refused(validate([escape])["files"][0], "ssp")
+    assert "'../escaped.txt'" in message and "'..'" in message
+    assert not (tmp_path.parent / "escaped.txt").exists()
+    assert list(private_tmp.iterdir()) == []
+
+
 # --------------------------------------------------------------------------- the experiment
 
 
