@@ -250,3 +250,33 @@ def test_errors_say_what_is_wrong():
         comfort.metrics(data)
     with pytest.raises(ValueError, match="envelope, not a time series"):
         comfort.metrics({"time": np.arange(3.0), "vehicle.a_g": (np.zeros(3), np.ones(3))})
+
+
+@pytest.mark.parametrize("blocks", [(1000,), (1, 7, 993, 1000, 250), (300,) * 9])
+def test_the_observer_block_by_block_equals_metrics_on_the_whole_series(blocks):
+    """ComfortObserver (the filter state carried from block to block, the figures
+    accumulated in constant memory) against comfort.metrics on the whole series at once;
+    blocks shorter than the 1 s MTVV window included, and a shock late in the run."""
+    from cosim.observers import ComfortObserver
+    dt = 1e-3
+    n = 1 + sum(blocks)  # the initial point, then the blocks, as the master hands them
+    rng = np.random.default_rng(3)
+    t = np.arange(n) * dt
+    heave = rng.normal(0.0, 1.0, n) + np.sin(2 * np.pi * 5.0 * t)
+    heave[int(0.8 * n)] += 40.0  # a shock: crest factor and MTVV move
+    pitch = rng.normal(0.0, 0.3, n)
+    rows = np.column_stack([pitch, np.zeros(n), heave])  # columns as the value vector has them
+    obs = ComfortObserver({"vehicle.a_g": 2, "vehicle.alpha_theta": 0, "other": 1}, dt)
+    obs.observe(0, t[:1], rows[:1])
+    k = 1
+    for m in blocks:
+        obs.observe(k, t[k:k + m], rows[k:k + m])
+        k += m
+    got = obs.result()
+    want = comfort.metrics({"time": t, "vehicle.a_g": heave, "vehicle.alpha_theta": pitch},
+                           dt=dt)
+    assert set(got) == set(want) == {f"{stem}_{kind}" for stem in ("body_acc_wk",
+                                                                    "pitch_acc_we")
+                                     for kind in ("rms", "vdv", "crest", "mtvv")}
+    for name, value in want.items():
+        assert got[name] == pytest.approx(value, rel=1e-12), name
