@@ -113,10 +113,12 @@ def open_loop(fmu: Path, inputs: Dict[str, np.ndarray], parameters: dict, n_step
             inst.doStep(k * step, step)
             rows.append(inst.getReal(out_vrs))
         inst.terminate()
+        # fmi2FreeInstance itself: fmpy's freeInstance also closes the library, before the
+        # PyState could be released
         if python_fmu:
-            free_python_fmu(inst.dll, inst.freeInstance)
+            free_python_fmu(inst.dll, lambda: inst.fmi2FreeInstance(inst.component))
         else:
-            inst.freeInstance()
+            inst.fmi2FreeInstance(inst.component)
     finally:
         inst.freeLibrary()
         shutil.rmtree(unzip.parent, ignore_errors=True)
