@@ -108,11 +108,16 @@ def open_client(workers: Optional[int] = None, scheduler: Optional[str] = None):
     cluster = client = None
     config = dask.config.set({"temporary-directory": tmp})  # the scheduler's scratch space
     try:
+        # silence_logs: only CRITICAL from the cluster's processes. A run that fails is a
+        # record and a worker that dies a KilledWorker here, so nothing a user needs is
+        # lost; what is silenced is the traceback a worker logs (at ERROR) when its
+        # heartbeat meets a scheduler that is closing (dask/distributed#9032), which a
+        # stop by SIGINT or SIGTERM would otherwise print
         with _workers_spared_sigint():  # Ctrl-C reaches only this process
             cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                                    host="127.0.0.1", dashboard_address="127.0.0.1:0",
                                    local_directory=tmp, preload=["cosim.sweep.cluster"],
-                                   env={"TMPDIR": tmp}, silence_logs=logging.ERROR)
+                                   env={"TMPDIR": tmp}, silence_logs=logging.CRITICAL)
         client = Client(cluster, set_as_default=False)
         yield client
     finally:

@@ -213,7 +213,8 @@ def test_table_columns(tmp_path):
     assert columns[:5] == ["key", "status", "error", "wall_time_s", "worker"]
     assert columns[5:13] == list(sweep.RUN_FIELDS)
     assert columns[13] == "controller.alpha"
-    assert columns[14:] == [m.name for m in METRICS]
+    from cosim.comfort import HEADLINE  # the ISO 2631-1 figures after the paper's metrics
+    assert columns[14:] == [m.name for m in METRICS] + list(HEADLINE)
     rows = [table_row({"key": "k1", "status": "ok", "error": None, "wall_time_s": 1.5,
                         "worker": "w", "params": runs[0],
                         "metrics": {"body_acc_rms": 0.9}}, columns),
