@@ -63,12 +63,14 @@ POLL_S = 0.01
 @dataclass(frozen=True)
 class Job:
     """One run of a batch: its run spec (normalised by `Batch.run`), the signals to record
-    (``()``: metrics only) and its key (default: `cosim.sweep.spec.run_key` of the spec on
-    the batch's system)."""
+    (``()``: metrics only), its key (default: `cosim.sweep.spec.run_key` of the spec on
+    the batch's system) and ``band_hz``: also the band-limited RMS metrics below it
+    (`cosim.sweep.tasks.run_one`; None: not)."""
 
     spec: dict
     record: tuple = ()
     key: Optional[str] = None
+    band_hz: Optional[float] = None
 
 
 def progress_bar(total: int, initial: int = 0, enabled: Optional[bool] = None,
@@ -142,7 +144,7 @@ class Batch:
 
     # ------------------------------------------------------------------ the runs
     def key(self, job: Job) -> str:
-        return job.key if job.key is not None else run_key(job.spec, self.sha)
+        return job.key if job.key is not None else run_key(job.spec, self.sha, job.band_hz)
 
     def _finish(self, i: int, job: Job, key: str, record: dict, ran: bool) -> dict:
         record["key"] = key
@@ -167,7 +169,7 @@ class Batch:
         dask); it may take things out of the record (a long series it has reduced).
         ``progress``: a bar over the runs (None: on an interactive terminal), counting
         ``done_before`` runs done already, ``failed_before`` of them failed."""
-        jobs = [Job(normalise_spec(j.spec), tuple(j.record), j.key) for j in jobs]
+        jobs = [Job(normalise_spec(j.spec), tuple(j.record), j.key, j.band_hz) for j in jobs]
         self.records = {}
         bar = progress_bar(done_before + len(jobs), done_before, progress, desc)
         failed = failed_before
@@ -200,7 +202,8 @@ class Batch:
         for i, job in enumerate(jobs):
             check_signals("between two runs")
             self.n_submitted += 1
-            record = run_one(job.spec, self.system, job.record, catch=catch)
+            record = run_one(job.spec, self.system, job.record, catch=catch,
+                             band_hz=job.band_hz)
             record["worker"] = "local"
             done(i, job, self.key(job), record, True)
 
@@ -226,8 +229,9 @@ class Batch:
                 return False
             i, job = item
             key = self.key(job)
+            extra = () if job.band_hz is None else (job.band_hz,)
             fut = client.submit(task, job.spec, self._data_future, self.sha, job.record,
-                                key=f"mrsc-run-{key}-{token}-{i}", pure=False)
+                                *extra, key=f"mrsc-run-{key}-{token}-{i}", pure=False)
             running[fut.key] = (i, job, key)
             ac.add(fut)
             self.n_submitted += 1

@@ -30,10 +30,11 @@ def make_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     from cosim import (bench, build, compare, damper_identification, damper_loops, docs,
-                       export, modes, plot_cmd, run_cmd, twins, validate)
+                       export, inverse, modes, plot_cmd, run_cmd, twins, validate)
     from cosim.sweep import cli as sweep_cli
     for module in (build, run_cmd, compare, plot_cmd, modes, damper_loops,
-                   damper_identification, validate, sweep_cli, bench, export, twins, docs):
+                   damper_identification, validate, sweep_cli, bench, export, twins, docs,
+                   inverse):
         module.add_parser(sub)
     return parser
 

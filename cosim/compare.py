@@ -123,8 +123,9 @@ def _mean_std(values) -> dict:
     return {"mean": float(np.mean(x)), "std": float(np.std(x, ddof=1)) if len(x) > 1 else 0.0}
 
 
-#: The body modes' band: RMS of the accelerations below it, from the Welch PSD.
-BAND_HZ = 3.0
+#: The body modes' band: RMS of the accelerations below it, from the Welch PSD
+#: (`cosim.metrics.band_rms`).
+from cosim.metrics import BAND_HZ  # noqa: E402
 BAND_NAMES = {"vehicle.a_g": "body_acc_rms_0_3hz", "vehicle.alpha_theta": "pitch_acc_rms_0_3hz",
               "vehicle.alpha_phi": "roll_acc_rms_0_3hz"}
 
@@ -143,9 +144,8 @@ def compare(system, seeds=5, duration: float = 20.0, step: float = 0.001,
     The runs (seeds x controllers, each a run spec of `cosim.sweep.spec`) go through the
     batch runner (`cosim.batch.Batch`) in this process; a run that fails raises its own
     exception. ``progress``: a bar over the runs (None: on an interactive terminal)."""
-    from scipy.signal import welch
-
     from cosim.batch import Batch, Job
+    from cosim.metrics import band_rms_from_psd, welch_psd
 
     seed_list = tuple(range(1, int(seeds) + 1)) if isinstance(seeds, int) else tuple(seeds)
     if not seed_list:
@@ -163,8 +163,7 @@ def compare(system, seeds=5, duration: float = 20.0, step: float = 0.001,
         c, seed = job.spec["scenario"], job.spec["seed"]
         if job.record == EXAMPLE_SIGNALS:
             example[c] = data
-        spectra[c, seed] = {s: welch(data[s], fs=1.0 / step, nperseg=min(len(data[s]), 8192))
-                            for s in PSD_SIGNALS}
+        spectra[c, seed] = {s: welch_psd(data[s], step) for s in PSD_SIGNALS}
 
     with Batch(system, in_process=True, errors="raise") as batch:
         records = batch.run(jobs, on_record=reduce, progress=progress, desc="compare")
@@ -180,8 +179,7 @@ def compare(system, seeds=5, duration: float = 20.0, step: float = 0.001,
             f, p = spectra[c, seed][s]
             freqs = f
             psd_sum[c][s] = p if psd_sum[c][s] is None else psd_sum[c][s] + p
-            keep = f <= BAND_HZ
-            band_rms[BAND_NAMES[s]] = float(np.sqrt(np.sum(p[keep]) * (f[1] - f[0])))
+            band_rms[BAND_NAMES[s]] = band_rms_from_psd(f, p, BAND_HZ)
         band[c].append(band_rms)
     psd = {c: {s: (freqs, psd_sum[c][s] / len(seed_list)) for s in PSD_SIGNALS}
            for c in controllers}

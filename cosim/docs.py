@@ -146,6 +146,13 @@ class Sources:
                             controlled_evidence(self.fmus, seeds=5), seeds=5)
         return self._once("twins", compute)
 
+    def inverse_study(self) -> dict:
+        """docs/inverse_study.json: the committed output of ``mr-cosim inverse
+        docs/inverse_study.toml`` (the blocks read it; a test re-runs part of it)."""
+        import json
+        return self._once("inverse", lambda: json.loads(
+            (self.root / "docs" / "inverse_study.json").read_text(encoding="utf-8")))
+
     def libcosim_output(self) -> str:
         return self._once("libcosim", lambda: libcosim_example_output(
             self.root / "docs" / "libcosim_example.py", self._file("FullVehicleRoad.ssp")))
@@ -154,6 +161,15 @@ class Sources:
 def _compare_module():
     from cosim import compare
     return compare
+
+
+#: The command of the inverse study whose committed JSON its blocks are made from.
+INVERSE_COMMAND = "mr-cosim inverse docs/inverse_study.toml"
+
+
+def _inverse_module():
+    from cosim import inverse
+    return inverse
 
 
 def _fence(text: str, lang: str = "text") -> str:
@@ -342,6 +358,12 @@ BLOCKS = {b.name: b for b in (
     Block("paper-errata", "cosim.compare.PAPER_ERRATA", _paper_errata),
     Block("limits", "cosim.archive", _limits),
     Block("libcosim-example", "docs/libcosim_example.py", _libcosim_example),
+    Block("inverse-runs", INVERSE_COMMAND,
+          lambda src: _inverse_module().runs_markdown(src.inverse_study())),
+    Block("inverse-statement", INVERSE_COMMAND,
+          lambda src: _inverse_module().statement_markdown(src.inverse_study())),
+    Block("inverse-table", INVERSE_COMMAND,
+          lambda src: _inverse_module().table_markdown(src.inverse_study())),
     Block("glance", "mr-cosim compare --seeds 5",
           lambda src: glance(src.compare_json()), runs=True),
     Block("compare", "mr-cosim compare --seeds 5",

@@ -132,3 +132,47 @@ def metrics_from_series(series: dict, metrics=METRICS) -> dict:
         x = np.asarray(series[m.signal], dtype=float)
         out[m.name] = float(np.sqrt(np.mean(x ** 2))) if m.kind == "rms" else float(np.max(np.abs(x)))
     return out
+
+
+#: The body modes' band of ``mr-cosim compare`` [Hz]: RMS below it, from the Welch PSD.
+BAND_HZ = 3.0
+
+
+def welch_psd(x, step: float):
+    """``(f, psd)``: the one-sided Welch PSD of a series sampled every ``step`` [s] (segments
+    of 8192 samples, or the whole series if shorter; scipy's defaults otherwise)."""
+    from scipy.signal import welch
+    x = np.asarray(x, dtype=float)
+    return welch(x, fs=1.0 / step, nperseg=min(len(x), 8192))
+
+
+def band_rms_from_psd(f, psd, band_hz: float = BAND_HZ) -> float:
+    """RMS of the part of a signal below ``band_hz`` (inclusive): the square root of its PSD
+    summed over those bins times the bin width."""
+    f, psd = np.asarray(f), np.asarray(psd)
+    keep = f <= band_hz
+    return float(np.sqrt(np.sum(psd[keep]) * (f[1] - f[0])))
+
+
+def band_rms(x, step: float, band_hz: float = BAND_HZ) -> float:
+    """RMS of a series below ``band_hz`` [Hz], as ``mr-cosim compare`` computes its 0-3 Hz
+    figures (`welch_psd`, `band_rms_from_psd`)."""
+    f, psd = welch_psd(x, step)
+    return band_rms_from_psd(f, psd, band_hz)
+
+
+def band_metric_name(metric: str, band_hz: float = BAND_HZ) -> str:
+    """``body_acc_rms`` -> ``body_acc_rms_0_3hz`` (``_0_2p5hz`` for 2.5 Hz)."""
+    return f"{metric}_0_{f'{band_hz:g}'.replace('.', 'p')}hz"
+
+
+#: The RMS metrics whose band-limited value a run can give (`band_metrics`): the body's
+#: heave, pitch and roll accelerations.
+BAND_METRICS = tuple(m for m in HEADLINE if m.kind == "rms" and m.signal in (
+    "vehicle.a_g", "vehicle.alpha_theta", "vehicle.alpha_phi"))
+
+
+def band_metrics(series: dict, step: float, band_hz: float = BAND_HZ) -> dict:
+    """``{band_metric_name(m): band_rms(series[m.signal])}`` for the body's RMS metrics."""
+    return {band_metric_name(m.name, band_hz): band_rms(series[m.signal], step, band_hz)
+            for m in BAND_METRICS}

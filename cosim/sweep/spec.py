@@ -341,11 +341,15 @@ def canonical(spec: dict) -> dict:
     return out
 
 
-def run_key(spec: dict, system_sha: str = "") -> str:
+def run_key(spec: dict, system_sha: str = "", band_hz: Optional[float] = None) -> str:
     """Stable key of a run: SHA-256 (32 hex digits) of its canonical JSON and the system's
-    SHA-256. Equal runs on equal FMUs share a key; anything else does not."""
-    text = json.dumps({"run": canonical(spec), "system": system_sha}, sort_keys=True,
-                      separators=(",", ":"), allow_nan=True)
+    SHA-256. Equal runs on equal FMUs share a key; anything else does not. ``band_hz``: a
+    run whose record also holds the band-limited metrics below it
+    (`cosim.sweep.tasks.run_one`) has its own key (without it, the key is as it was)."""
+    doc = {"run": canonical(spec), "system": system_sha}
+    if band_hz is not None:
+        doc["band_hz"] = _canon_number(float(band_hz))
+    text = json.dumps(doc, sort_keys=True, separators=(",", ":"), allow_nan=True)
     return hashlib.sha256(text.encode("utf-8")).hexdigest()[:32]
 
 

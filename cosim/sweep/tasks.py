@@ -4,7 +4,10 @@ dask worker (`task`: the system from the scattered bytes, the log kept in the re
 A record: ``params`` (the normalised spec), ``status`` ("ok" or "failed"), ``error`` (the
 exception as ``"Type: message"``, or None), ``metrics`` (`cosim.metrics.METRICS`, floats),
 ``wall_time_s`` (road and run), and ``partial_metrics`` for a run that failed part way;
-``series`` (``{"time": ..., signal: ...}``) when signals were recorded; ``log`` (the
+``series`` (``{"time": ..., signal: ...}``) when signals were recorded; with ``band_hz``,
+also the body's RMS metrics below that frequency (`cosim.metrics.band_metrics`, e.g.
+``body_acc_rms_0_3hz``) among the ``metrics``, computed here from series that are then
+dropped (memory stays that of one run); ``log`` (the
 master's warnings, at most five, and their count) and ``worker`` (its address, or
 "local") from `task`.
 """
@@ -18,7 +21,7 @@ import shutil
 import tempfile
 import time as _time
 from pathlib import Path
-from typing import Dict
+from typing import Dict, Optional
 
 from cosim.sweep.spec import fmu_parameters, normalise_spec
 
@@ -28,26 +31,38 @@ __all__ = ["run_one", "task", "TEMP_PREFIX"]
 TEMP_PREFIX = "mrsc_sweep_"
 
 
-def run_one(spec: dict, system, signals=(), catch: bool = True) -> dict:
+def run_one(spec: dict, system, signals=(), catch: bool = True,
+            band_hz: Optional[float] = None) -> dict:
     """Run one spec in this process and return its record; ``signals``: those whose
-    series the record keeps (``()``: metrics only). A failed run is a record with its
+    series the record keeps (``()``: metrics only); ``band_hz``: also the band-limited
+    RMS metrics below it (see the module's docstring). A failed run is a record with its
     error, unless ``catch`` is False: then its exception propagates."""
     from cosim.car import run
+    from cosim.metrics import BAND_METRICS, band_metrics
     from cosim.road import generate_road
 
     spec = normalise_spec(spec)
     started = _time.perf_counter()
     signals = tuple(signals)
+    recorded = signals
+    if band_hz is not None:
+        recorded = tuple(dict.fromkeys(signals + tuple(m.signal for m in BAND_METRICS)))
     record = {"params": spec, "status": "ok", "error": None, "metrics": {}}
     try:
         road = generate_road(spec["road_class"], spec["speed_kmh"],
                              duration=spec["duration"] + spec["step"], dt=spec["step"],
                              seed=spec["seed"], mode=spec["road_mode"])
         result = run(system, scenario=spec["scenario"], road=road, duration=spec["duration"],
-                     step=spec["step"], algorithm=spec["algorithm"], record=signals,
+                     step=spec["step"], algorithm=spec["algorithm"], record=recorded,
                      parameters=fmu_parameters(spec), progress=False)
         record["metrics"] = {k: float(v) for k, v in result.metrics.items()}
-        if signals:
+        if band_hz is not None:
+            data = result.data()
+            record["metrics"].update(band_metrics(data, spec["step"], band_hz))
+            if signals:
+                record["series"] = {k: v for k, v in data.items()
+                                    if k == "time" or k in signals}
+        elif signals:
             record["series"] = result.data()
     except Exception as exc:  # a failed run is a result, recorded with its error
         if not catch:
@@ -121,10 +136,10 @@ def _captured_log():
         logger.propagate = saved
 
 
-def task(spec: dict, data: bytes, sha: str, signals=()) -> dict:
+def task(spec: dict, data: bytes, sha: str, signals=(), band_hz: Optional[float] = None) -> dict:
     """What a worker runs: the system from the scattered bytes, the run, the record."""
     with _captured_log() as captured:
-        record = run_one(spec, _local_system(data, sha), signals)
+        record = run_one(spec, _local_system(data, sha), signals, band_hz=band_hz)
     if captured.count:
         record["log"] = {"messages": captured.messages, "count": captured.count}
     try:

@@ -1,0 +1,51 @@
+"""The committed inverse study (docs/inverse_study.json) is what its command gives now: a few
+of its points re-run on one seed through the study's own function, bit for bit, and the
+summary of those points is what their runs give."""
+import json
+from pathlib import Path
+
+import pytest
+
+from cosim import inverse
+
+ROOT = Path(__file__).resolve().parents[2]
+DOC = ROOT / "docs" / "inverse_study.json"
+CONFIG = ROOT / "docs" / "inverse_study.toml"
+
+
+def _doc() -> dict:
+    return json.loads(DOC.read_text(encoding="utf-8"))
+
+
+@pytest.mark.fmu
+@pytest.mark.native
+def test_the_committed_study_holds_what_its_points_give_now(native_fmus):
+    doc, cfg = _doc(), inverse.load_study(CONFIG)
+    points = [tuple(c["point"]) for c in doc["check_runs"]]
+    assert 2 <= len(points) <= 3
+    assert points[0] == tuple(cfg.stated)  # the paper's stated configuration is one of them
+    got = inverse.run_points(cfg, points, seeds=(1,), in_process=True,
+                             system=native_fmus / "FullVehicleNative.ssp")
+    for check in doc["check_runs"]:
+        point = tuple(check["point"])
+        for controller, runs in check["runs"].items():
+            assert got[point, controller, 1] == runs["1"], (point, controller)  # bit for bit
+
+
+def test_the_summary_of_the_checked_points_is_what_their_runs_give():
+    doc, cfg = _doc(), inverse.load_study(CONFIG)
+    assert doc["settings"]["seeds"] == list(cfg.seeds)
+    assert doc["settings"]["grid"] == {n: list(getattr(cfg, n)) for n in doc["settings"]["grid"]}
+    index = {(p["time_constant"], p["use_observer"], p["road_mode"], p["c_eq_off"],
+              p["c_eq_on"]): p for p in doc["points"]}
+    for check in doc["check_runs"]:
+        point = tuple(check["point"])
+        metrics = {(point, c, int(s)): m for c, runs in check["runs"].items()
+                   for s, m in runs.items()}
+        judged = inverse.judge(cfg, point, metrics)
+        for band in cfg.bands:
+            stored = index[point]["bands"][band]
+            assert stored["fits"] == judged[band]["fits"]
+            for name, (mean, std) in judged[band]["targets"].items():
+                assert stored["targets"][name] == [round(mean, 4), round(std, 4)], name
+    assert doc["statement"] == inverse.statement_lines(doc)
