@@ -265,6 +265,15 @@ def point_specs(cfg: StudyConfig, point: tuple, seed: int, sigma_v: float) -> di
     return out
 
 
+def study_metrics(cfg: StudyConfig) -> tuple:
+    """The run metrics the study reads: the RMS metrics of the targets, whole band and
+    band-limited."""
+    from cosim.metrics import band_metric_name
+    names = [t["metric"] for t in paper_targets()]
+    return tuple(dict.fromkeys(names + [band_metric_name(t["metric"], cfg.band_hz)
+                                        for t in paper_targets() if t["banded"]]))
+
+
 def _band_names(cfg: StudyConfig) -> tuple:
     from cosim.metrics import band_metric_name
     return tuple(band_metric_name(m, cfg.band_hz) for m in RMS_METRICS)
@@ -399,13 +408,30 @@ def _label(name: str, value) -> str:
     return "the whole band" if value == FULL else f"the band {value}"
 
 
+#: The decimals of the reductions [%] each point keeps in the JSON (the decisions are made
+#: on the unrounded numbers and kept as they were made).
+POINT_DECIMALS = 2
+
+
+def _r(x, n=POINT_DECIMALS):
+    return round(x, n) if math.isfinite(x) else None
+
+
 def _point_doc(point, stage, j) -> dict:
-    def r4(x):
-        return round(x, 4) if math.isfinite(x) else None
-    return {"time_constant": point[0], "use_observer": point[1], "road_mode": point[2],
-            "c_eq_off": point[3], "c_eq_on": point[4], "stage": stage,
-            "bands": {b: {"targets": {t: [r4(m), r4(s)] for t, (m, s) in v["targets"].items()},
-                          "fits": v["fits"], "score": r4(v["score"])} for b, v in j.items()}}
+    """A point in the JSON: ``{"point": [time_constant, use_observer, road_mode, c_eq_off,
+    c_eq_on], "stage", band: {"r": [[mean, std] per target, in the targets' order], "fits":
+    [indices of the targets it fits], "score"}}``."""
+    names = [t["name"] for t in paper_targets()]
+    out = {"point": list(point), "stage": stage}
+    for b, v in j.items():
+        out[b] = {"r": [[_r(v["targets"][n][0]), _r(v["targets"][n][1])] for n in names],
+                  "fits": [names.index(n) for n in v["fits"]], "score": _r(v["score"])}
+    return out
+
+
+def point_targets(doc: dict, p: dict, band: str) -> dict:
+    """``{target name: [mean, std]}`` of a point of the JSON in ``band``."""
+    return {t["name"]: r for t, r in zip(doc["targets"], p[band]["r"])}
 
 
 def analyse(cfg: StudyConfig, judged: Dict[tuple, dict]) -> dict:
@@ -418,8 +444,12 @@ def analyse(cfg: StudyConfig, judged: Dict[tuple, dict]) -> dict:
             pts = [p for p in judged if p[:3] == combo]
             fit = [p for p in pts if len(judged[p][band]["fits"]) == len(targets)]
             best = min(pts, key=lambda p: (judged[p][band]["score"], p))
+            most = max(pts, key=lambda p: (len(judged[p][band]["fits"]),
+                                           -judged[p][band]["score"]))
             combos.append({**dict(zip(DISCRETE, combo)), "band": band, "n_points": len(pts),
                            "n_fit": len(fit), "fit": [list(p[3:]) for p in sorted(fit)],
+                           "most": {"c_eq_off": most[3], "c_eq_on": most[4],
+                                    "fits": judged[most][band]["fits"]},
                            "best": {"c_eq_off": best[3], "c_eq_on": best[4],
                                     "score": judged[best][band]["score"],
                                     "fits": judged[best][band]["fits"],
@@ -443,7 +473,17 @@ def analyse(cfg: StudyConfig, judged: Dict[tuple, dict]) -> dict:
             assumptions.append({"name": name, "value": value, "label": _label(name, value),
                                 "n_cells": len(cells), "n_fit": n_fit,
                                 "targets": per_target})
-    return {"combos": combos, "assumptions": assumptions}
+    apart = []
+    for band in cfg.bands:
+        reached = [t["name"] for t in targets
+                   if any(t["name"] in judged[p][band]["fits"] for p in judged)]
+        pairs = [[a, b] for a, b in itertools.combinations(reached, 2)
+                 if not any(a in judged[p][band]["fits"] and b in judged[p][band]["fits"]
+                            for p in judged)]
+        most = max(len(judged[p][band]["fits"]) for p in judged)
+        apart.append({"band": band, "reached": reached, "never_together": pairs,
+                      "most_fit": most})
+    return {"combos": combos, "assumptions": assumptions, "bands": apart}
 
 
 def statement_lines(doc: dict) -> List[str]:
@@ -469,6 +509,15 @@ def statement_lines(doc: dict) -> List[str]:
                      f"{_combo_text(best)} at {best['best']['c_eq_off']:g}/"
                      f"{best['best']['c_eq_on']:g} N*s/m, fits {len(best['best']['fits'])} "
                      f"of {n}; it misses {', '.join(worst)}.")
+    for b in doc.get("bands", ()):
+        unreached = [t for t in targets if t not in b["reached"]]
+        text = (f"- In {_label('band', b['band'])} a cell fits at most {b['most_fit']} of "
+                f"{n}" + (f"; no cell reaches {', '.join(unreached)}" if unreached else
+                          "; every figure is reached by some cell"))
+        if b["never_together"]:
+            text += ("; never reached together: "
+                     + "; ".join(f"{x} with {y}" for x, y in b["never_together"]))
+        lines.append(text + ".")
     cannot = [a for a in doc["assumptions"] if a["n_fit"] == 0]
     can = [a for a in doc["assumptions"] if a["n_fit"] > 0]
     if can:
@@ -524,9 +573,10 @@ def table_markdown(doc: dict) -> str:
     fit all the targets, the best pair, and its reductions (mean ± std over the seeds)."""
     targets = doc["targets"]
     head = ("| current lag | signals | road | band | fit / points | best c_eq(0 A) / "
-            "c_eq(1 A) [N*s/m] | worst \\|mean − paper\\| / std | "
+            "c_eq(1 A) [N*s/m] | worst \\|mean − paper\\| / std | most fit: figures at "
+            "c_eq(0 A) / c_eq(1 A) | "
             + " | ".join(f"{t['name']} (paper {t['paper']:+.1f})" for t in targets) + " |")
-    rows = [head, "|" + "---|" * (7 + len(targets))]
+    rows = [head, "|" + "---|" * (8 + len(targets))]
     for c in doc["combos"]:
         b = c["best"]
         cells = []
@@ -537,7 +587,9 @@ def table_markdown(doc: dict) -> str:
         rows.append(f"| {c['time_constant'] * 1e3:g} ms | "
                     f"{'observer' if c['use_observer'] else 'ideal'} | {c['road_mode']} | "
                     f"{c['band']} | {c['n_fit']} / {c['n_points']} | {b['c_eq_off']:g} / "
-                    f"{b['c_eq_on']:g} | {b['score']:.2f} | " + " | ".join(cells) + " |")
+                    f"{b['c_eq_on']:g} | {b['score']:.2f} | {len(c['most']['fits'])} at "
+                    f"{c['most']['c_eq_off']:g} / {c['most']['c_eq_on']:g} | "
+                    + " | ".join(cells) + " |")
     s = doc["settings"]
     rows += ["", f"Reductions against the passive car [%], positive when better, paired on the "
              f"same road; mean ± standard deviation over {len(s['seeds'])} seeds, "
@@ -571,7 +623,9 @@ def run_study(cfg: StudyConfig, out_dir, workers: Optional[int] = None,
     checks = [tuple(cfg.stated)] if tuple(cfg.stated) in judged else []
     if best not in checks:
         checks.append(best)
-    check_runs = [{"point": list(p), "runs": {c: {str(s): metrics[p, c, s] for s in cfg.seeds}
+    used = study_metrics(cfg)
+    check_runs = [{"point": list(p), "runs": {c: {str(s): {k: metrics[p, c, s][k] for k in used}
+                                                  for s in cfg.seeds}
                                               for c in ("passive",) + CONTROLLERS}}
                   for p in checks]
     n_runs = len({(p[2], s) for p in judged for s in cfg.seeds}) + \
@@ -621,8 +675,7 @@ def write_figures(doc: dict, out_dir, format: str = "png", dpi: float = 150) -> 
     s = doc["settings"]
     offs, ons = s["grid"]["c_eq_off"], s["grid"]["c_eq_on"]
     combos = list(itertools.product(*(s["grid"][n] for n in DISCRETE)))
-    index = {(p["time_constant"], p["use_observer"], p["road_mode"], p["c_eq_off"],
-              p["c_eq_on"]): p for p in doc["points"]}
+    index = {tuple(p["point"]): p for p in doc["points"]}
     colours = plt.get_cmap("viridis")(np.linspace(0, 0.9, len(offs)))
     paths = {}
     for band in s["bands"]:
@@ -637,7 +690,7 @@ def write_figures(doc: dict, out_dir, format: str = "png", dpi: float = 150) -> 
                 ax = axes[i, j]
                 ax.axhline(t["paper"], color="k", ls="--", lw=0.8)
                 for off, col in zip(offs, colours):
-                    vals = [index[combo + (off, on)]["bands"][band]["targets"][t["name"]]
+                    vals = [point_targets(doc, index[combo + (off, on)], band)[t["name"]]
                             for on in ons if combo + (off, on) in index]
                     xs = [on for on in ons if combo + (off, on) in index]
                     if not vals:
@@ -689,9 +742,14 @@ def write_report(doc: dict, out_dir, command: str = "", format: str = "png",
 
 
 def dumps(doc: dict) -> str:
-    """The study's JSON as written (strict JSON, one point per line kept short)."""
+    """The study's JSON as written: strict JSON, one point to a line."""
     from cosim.master import strict_json
-    return json.dumps(strict_json(doc), indent=1, allow_nan=False) + "\n"
+    doc = strict_json(doc)
+    head = json.dumps({k: v for k, v in doc.items() if k != "points"}, indent=1,
+                      allow_nan=False)
+    points = ",\n  ".join(json.dumps(p, separators=(",", ":"), allow_nan=False)
+                          for p in doc.get("points", ()))
+    return head[:-2] + ',\n "points": [\n  ' + points + '\n ]\n}\n'
 
 
 # ----------------------------------------------------------------------------- the command

@@ -29,23 +29,26 @@ def test_the_committed_study_holds_what_its_points_give_now(native_fmus):
     for check in doc["check_runs"]:
         point = tuple(check["point"])
         for controller, runs in check["runs"].items():
-            assert got[point, controller, 1] == runs["1"], (point, controller)  # bit for bit
+            assert set(runs["1"]) == set(inverse.study_metrics(cfg))
+            now = {k: got[point, controller, 1][k] for k in runs["1"]}
+            assert now == runs["1"], (point, controller)  # bit for bit
 
 
 def test_the_summary_of_the_checked_points_is_what_their_runs_give():
     doc, cfg = _doc(), inverse.load_study(CONFIG)
     assert doc["settings"]["seeds"] == list(cfg.seeds)
     assert doc["settings"]["grid"] == {n: list(getattr(cfg, n)) for n in doc["settings"]["grid"]}
-    index = {(p["time_constant"], p["use_observer"], p["road_mode"], p["c_eq_off"],
-              p["c_eq_on"]): p for p in doc["points"]}
+    index = {tuple(p["point"]): p for p in doc["points"]}
     for check in doc["check_runs"]:
         point = tuple(check["point"])
         metrics = {(point, c, int(s)): m for c, runs in check["runs"].items()
                    for s, m in runs.items()}
         judged = inverse.judge(cfg, point, metrics)
+        names = [t["name"] for t in doc["targets"]]
         for band in cfg.bands:
-            stored = index[point]["bands"][band]
-            assert stored["fits"] == judged[band]["fits"]
+            stored = index[point][band]
+            assert [names[i] for i in stored["fits"]] == judged[band]["fits"]
             for name, (mean, std) in judged[band]["targets"].items():
-                assert stored["targets"][name] == [round(mean, 4), round(std, 4)], name
+                assert inverse.point_targets(doc, index[point], band)[name] == [
+                    round(mean, inverse.POINT_DECIMALS), round(std, inverse.POINT_DECIMALS)], name
     assert doc["statement"] == inverse.statement_lines(doc)

@@ -239,3 +239,26 @@ def test_the_command_names_a_bad_study_without_a_traceback(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "nowhere.ssp: no such system" in err and "Traceback" not in err
     assert not (tmp_path / "out").exists()  # nothing written for a study that did not run
+
+
+def test_figures_reached_apart_but_never_together_are_named():
+    cfg = _cfg()
+    names = [t["name"] for t in inverse.paper_targets()]
+
+    def band(fit):
+        targets = {n: [t["paper"] + (0.5 if n in fit else 5.0), 1.0]
+                   for n, t in zip(names, inverse.paper_targets())}
+        return {"targets": targets, "fits": [n for n in names if n in fit],
+                "score": 5.0}
+    a = (0.0, True, "delayed", 600.0, 2700.0)
+    b = (0.0, False, "delayed", 600.0, 2700.0)
+    judged = {a: {"full": band(names[:2]), "0-3 Hz": band([])},
+              b: {"full": band(names[2:3]), "0-3 Hz": band([])}}
+    found = inverse.analyse(cfg, judged)
+    full = next(x for x in found["bands"] if x["band"] == "full")
+    assert full["reached"] == names[:3] and full["most_fit"] == 2
+    assert full["never_together"] == [[names[0], names[2]], [names[1], names[2]]]
+    text = inverse.statement_markdown({"targets": inverse.paper_targets(), **found})
+    assert (f"- In the whole band a cell fits at most 2 of 7; no cell reaches "
+            f"{', '.join(names[3:])}; never reached together: {names[0]} with {names[2]}; "
+            f"{names[1]} with {names[2]}.") in text
