@@ -482,8 +482,33 @@ def analyse(cfg: StudyConfig, judged: Dict[tuple, dict]) -> dict:
                             for p in judged)]
         most = max(len(judged[p][band]["fits"]) for p in judged)
         apart.append({"band": band, "reached": reached, "never_together": pairs,
-                      "most_fit": most})
+                      "most_fit": most, "shape": shape(judged, band)})
     return {"combos": combos, "assumptions": assumptions, "bands": apart}
+
+
+#: `shape` looks at the points whose heave reduction is at least this [%] (the ratios of
+#: smaller ones say nothing).
+SHAPE_MIN_HEAVE = 5.0
+
+
+def shape(judged: Dict[tuple, dict], band: str) -> dict:
+    """The shape of the table: pitch and roll reductions over the heave reduction, for both
+    controllers, as the paper has them and as the points have them (median, smallest and
+    largest over the points whose heave reduction is at least `SHAPE_MIN_HEAVE`)."""
+    paper = {t["name"]: t["paper"] for t in paper_targets()}
+    out = {}
+    for m in ("pitch_acc_rms", "roll_acc_rms"):
+        ratios, ours = [], []
+        for c in CONTROLLERS:
+            ratios.append(paper[f"{c} {m}"] / paper[f"{c} body_acc_rms"])
+            for j in judged.values():
+                heave = j[band]["targets"][f"{c} body_acc_rms"][0]
+                if heave >= SHAPE_MIN_HEAVE:
+                    ours.append(j[band]["targets"][f"{c} {m}"][0] / heave)
+        out[m] = {"paper": [min(ratios), max(ratios)], "n": len(ours),
+                  **({"median": float(np.median(ours)), "min": min(ours), "max": max(ours)}
+                     if ours else {})}
+    return out
 
 
 def statement_lines(doc: dict) -> List[str]:
@@ -518,6 +543,15 @@ def statement_lines(doc: dict) -> List[str]:
             text += ("; never reached together: "
                      + "; ".join(f"{x} with {y}" for x, y in b["never_together"]))
         lines.append(text + ".")
+        sh = b["shape"]
+        if all(sh[m]["n"] for m in sh):
+            lines.append(
+                f"  The shape of the table in {_label('band', b['band'])}: the pitch reduction "
+                f"is {_ratio(sh['pitch_acc_rms'])} times the heave reduction and the roll "
+                f"reduction {_ratio(sh['roll_acc_rms'])} times, over the "
+                f"{sh['pitch_acc_rms']['n']} (point, controller) pairs whose heave "
+                f"reduction is at least {SHAPE_MIN_HEAVE:g} %; the paper's: "
+                f"{_paper_ratio(sh['pitch_acc_rms'])} and {_paper_ratio(sh['roll_acc_rms'])}.")
     cannot = [a for a in doc["assumptions"] if a["n_fit"] == 0]
     can = [a for a in doc["assumptions"] if a["n_fit"] > 0]
     if can:
@@ -533,6 +567,15 @@ def statement_lines(doc: dict) -> List[str]:
                      + (f"; no cell reaches {why}" if never else
                         "; each figure is reached somewhere, never all together") + ".")
     return lines
+
+
+def _ratio(r: dict) -> str:
+    return f"{r['median']:.2f} (median; {r['min']:.2f} to {r['max']:.2f})"
+
+
+def _paper_ratio(r: dict) -> str:
+    lo, hi = r["paper"]
+    return f"{lo:.2f} to {hi:.2f}" if f"{lo:.2f}" != f"{hi:.2f}" else f"{lo:.2f}"
 
 
 def _combo_text(c: dict) -> str:
