@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from cosim.errors import UsageError
-from cosim.metrics import METRIC_NAMES
+from cosim.metrics import BAND_HZ, METRIC_NAMES
 
 CONTROLLERS = ("passive", "skyhook", "combined")
 
@@ -123,9 +123,8 @@ def _mean_std(values) -> dict:
     return {"mean": float(np.mean(x)), "std": float(np.std(x, ddof=1)) if len(x) > 1 else 0.0}
 
 
-#: The body modes' band: RMS of the accelerations below it, from the Welch PSD
-#: (`cosim.metrics.band_rms`).
-from cosim.metrics import BAND_HZ  # noqa: E402
+#: The body modes' band is `cosim.metrics.BAND_HZ`: RMS of the accelerations below it, from
+#: the Welch PSD (`cosim.metrics.band_rms`).
 BAND_NAMES = {"vehicle.a_g": "body_acc_rms_0_3hz", "vehicle.alpha_theta": "pitch_acc_rms_0_3hz",
               "vehicle.alpha_phi": "roll_acc_rms_0_3hz"}
 

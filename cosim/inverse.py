@@ -43,7 +43,7 @@ import math
 import re
 import sys
 import time as _time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Dict, List, Optional, Sequence
 
@@ -603,8 +603,10 @@ def runs_markdown(doc: dict) -> str:
         f"- {doc['n_runs']} runs (skyhook and combined at every point, passive once per road "
         f"and seed) of {s['duration']:g} s, seeds {', '.join(map(str, s['seeds']))}, ISO 8608 "
         f"class {s['road_class']}, {s['speed_kmh']:g} km/h, on `{s['system']}` with "
-        f"{doc['workers']} dask workers: {doc['n_computed']} computed, the others cached, in "
-        f"{doc['wall_time_s'] / 60:.1f} min wall time"])
+        f"{doc['workers']} dask workers: "
+        + ("all computed" if doc["n_computed"] == doc["n_runs"] else
+           f"{doc['n_computed']} computed, the others cached")
+        + f", in {doc['wall_time_s'] / 60:.1f} min wall time"])
 
 
 def statement_markdown(doc: dict) -> str:
