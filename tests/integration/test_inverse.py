@@ -52,3 +52,19 @@ def test_the_summary_of_the_checked_points_is_what_their_runs_give():
                 assert inverse.point_targets(doc, index[point], band)[name] == [
                     round(mean, inverse.POINT_DECIMALS), round(std, inverse.POINT_DECIMALS)], name
     assert doc["statement"] == inverse.statement_lines(doc)
+
+
+@pytest.mark.fmu
+@pytest.mark.native
+def test_the_band_metric_of_a_run_is_what_compare_reports(native_fmus):
+    """The worker's band metrics (cosim.sweep.tasks.run_one with band_hz) are compare's 0-3 Hz
+    figures of the same run, bit for bit, and the record keeps no series for them."""
+    from cosim.compare import BAND_NAMES, compare
+    from cosim.sweep.tasks import run_one
+    system = native_fmus / "FullVehicleNative.ssp"
+    result = compare(system, seeds=[2], duration=4.0, controllers=("passive", "combined"))
+    for c in ("passive", "combined"):
+        record = run_one({"scenario": c, "seed": 2, "duration": 4.0}, system, band_hz=3.0)
+        assert "series" not in record
+        assert {k: record["metrics"][k] for k in BAND_NAMES.values()} == result.band[c][0]
+        assert {k: record["metrics"][k] for k in result.runs[c][0]} == result.runs[c][0]
