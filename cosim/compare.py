@@ -163,9 +163,6 @@ def compare(system, seeds=5, duration: float = 20.0, step: float = 0.001,
     The runs (seeds x controllers, each a run spec of `cosim.sweep.spec`) go through the
     batch runner (`cosim.batch.Batch`) in this process; a run that fails raises its own
     exception. ``progress``: a bar over the runs (None: on an interactive terminal)."""
-    import scipy.signal  # noqa: F401 - loaded before the FMUs: loaded after them, its
-    # libraries unload after theirs at exit, and the process can abort there ("corrupted
-    # double-linked list", half of the runs of mr-cosim compare on the Python FMUs)
 
     from cosim.batch import Batch, Job
     from cosim.metrics import band_rms_from_psd, welch_psd

@@ -46,7 +46,6 @@ def run_one(spec: dict, system, signals=(), catch: bool = True,
     signals = tuple(signals)
     recorded = signals
     if band_hz is not None:
-        import scipy.signal  # noqa: F401 - before the FMUs load (see cosim.compare.compare)
         recorded = tuple(dict.fromkeys(signals + tuple(m.signal for m in BAND_METRICS)))
     record = {"params": spec, "status": "ok", "error": None, "metrics": {}}
     try:
