@@ -372,6 +372,12 @@ def add_parser(sub) -> None:
                                    "systems; only what changed since the last build.")
     p.add_argument("--out", default=str(DEFAULT_FMU_DIR), help="output folder (default: fmus)")
     p.add_argument("--force", action="store_true", help="rebuild even if up to date")
+    p.add_argument("--road-mode", default=DEFAULT_ROAD["mode"],
+                   choices=("delayed", "independent", "coherent"),
+                   help="the road the self-contained FullVehicleRoad.ssp (and its native "
+                        "twin) plays back: ISO 8608 class D, 40 km/h, seed 1, 20 s, with the "
+                        "rear wheels on the front tracks delayed (default, the paper's), four "
+                        "independent tracks, or coherent left and right tracks")
     p.set_defaults(func=_cmd_build)
 
 
@@ -381,7 +387,11 @@ def _cmd_build(args) -> int:
     build_all(out, force=args.force)
     path, written = build_system_ssp(out)
     print(f"{'built     ' if written else 'up to date'} {path}")
-    build_road_system(out, force=args.force)
+    road = None
+    if args.road_mode != DEFAULT_ROAD["mode"]:
+        from cosim.road import generate_road
+        road = generate_road(**{**DEFAULT_ROAD, "mode": args.road_mode})
+    build_road_system(out, road=road, force=args.force)
     from cosim.native_build import build_native_all
     build_native_all(out, force=args.force)
     return 0

@@ -131,3 +131,21 @@ def test_the_controllers_choices_are_enumerations_with_the_control_laws_codes(fm
     assert by["strategy"].start == "2" and by["body_input"].start == "0"  # combined, CG
     assert (by["strategy"].causality, by["strategy"].variability) == ("parameter", "fixed")
     assert [t.name for t in md.typeDefinitions] == ["Strategy", "BodyAccelerometers"]
+
+
+@pytest.mark.fmu
+def test_build_road_mode_sets_the_road_the_self_contained_system_plays(fmu_dir, tmp_path):
+    """mr-cosim build --road-mode coherent: RoadPlayback.fmu holds the coherent road of the
+    default settings, byte for byte as RoadProfile.to_csv writes it."""
+    import shutil
+    import zipfile
+
+    from cosim.build import DEFAULT_ROAD, ROAD_TABLE, road_table_bytes
+    from cosim.cli import main
+    from cosim.road import generate_road
+    out = tmp_path / "fmus"
+    shutil.copytree(fmu_dir, out)
+    assert main(["build", "--out", str(out), "--road-mode", "coherent"]) == 0
+    want = road_table_bytes(generate_road(**{**DEFAULT_ROAD, "mode": "coherent"}))
+    with zipfile.ZipFile(out / "RoadPlayback.fmu") as z:
+        assert z.read(f"resources/{ROAD_TABLE}") == want
