@@ -71,7 +71,8 @@ def test_gauss_seidel_is_closer_to_the_reference_than_jacobi(system_ssp):
     # the plant on damper forces one more step old, so its error is the larger
     from cosim.reference import simulate_reference
     road = _road(2.0)
-    ref = simulate_reference("passive", road, 2.0, record=("vehicle.a_g",)).metrics
+    ref = simulate_reference("passive", road, 2.0, record=("vehicle.a_g",),
+                             system=system_ssp).metrics
     errors = {}
     for algorithm in ("gauss-seidel", "jacobi"):
         got = run(system_ssp, scenario="passive", road=road, duration=2.0, step=0.001,

@@ -24,12 +24,14 @@ CORNERS = ("FL", "FR", "RL", "RR")  # written out: the tests' own, not the code'
 VEHICLE = [f"vehicle.{n}" for n in vehicle.OUTPUT_NAMES]
 
 
-@pytest.fixture(autouse=True)
-def scenarios_of_the_built_system(system_ssp, monkeypatch):
+@pytest.fixture(autouse=True, scope="module")
+def scenarios_of_the_built_system(system_ssp):
     """A scenario name is read from the system's parameter sets, as the master reads it:
-    here those of the freshly built FullVehicle.ssp."""
+    here those of the freshly built FullVehicle.ssp (for the module's fixtures too)."""
     from cosim import car
-    monkeypatch.setattr(car, "DEFAULT_SYSTEM", system_ssp)
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(car, "DEFAULT_SYSTEM", system_ssp)
+        yield
 
 
 def profile(t, tracks):
