@@ -438,7 +438,8 @@ def add_parser(subparsers) -> None:
                                           "recorded run, reading a large road CSV, and sweep "
                                           "throughput; each beside its target. Run it on a "
                                           "quiet machine.")
-    p.add_argument("--system", default=str(Path("fmus") / "FullVehicle.ssp"),
+    from cosim.car import DEFAULT_SYSTEM
+    p.add_argument("--system", default=str(DEFAULT_SYSTEM),
                    help="SSP file (default: fmus/FullVehicle.ssp)")
     p.add_argument("--duration", type=float, default=20.0,
                    help="simulated time of each timed run [s] (default 20)")

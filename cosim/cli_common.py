@@ -4,10 +4,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from cosim.car import DEFAULT_SYSTEM  # noqa: F401  (what --system defaults to)
 from cosim.errors import UsageError
 
-DEFAULT_FMU_DIR = Path("fmus")
-DEFAULT_SYSTEM = DEFAULT_FMU_DIR / "FullVehicle.ssp"
+DEFAULT_FMU_DIR = DEFAULT_SYSTEM.parent
 
 
 def system_path(path: str) -> str:

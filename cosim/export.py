@@ -77,13 +77,13 @@ from collections import defaultdict
 from pathlib import Path
 from typing import Dict, List, Optional, Sequence, Tuple
 
+from cosim.car import DEFAULT_SYSTEM
 from cosim.errors import UsageError
 from cosim.lifecycle import temporary_directory
 
 __all__ = ["DEFAULT_STEP", "DEFAULT_NATIVE_SYSTEM", "export_system", "exchange_order",
            "container_names", "python_components", "add_parser"]
 
-DEFAULT_SYSTEM = Path("fmus") / "FullVehicle.ssp"
 #: The system ``native=True`` exports by default: the same car, the native (C) twins.
 DEFAULT_NATIVE_SYSTEM = Path("fmus") / "FullVehicleNative.ssp"
 #: The container's fixed internal step [s], the step of the paper's runs.

@@ -37,8 +37,8 @@ from cosim.lifecycle import (Interrupted, OutputFolder, check_signals, deferred_
 from cosim.observers import (CsvRecorder, EnvelopeObserver, MemoryRecorder, ProgressObserver,
                              read_result_csv)
 from cosim.params import ParameterError, positive
-from cosim.system import (SystemDescriptionError, _did_you_mean, check_system, open_system,
-                          parameter_problems, parameter_set)
+from cosim.system import (SystemDescriptionError, _did_you_mean, _parameter_key, _split_name,
+                          check_system, open_system, parameter_problems, parameter_set)
 
 EXTRAPOLATIONS = ("midpoint", "none")
 
@@ -280,19 +280,6 @@ def _steps(duration: float, step: float, what: str = "duration") -> int:
     return n
 
 
-def _split(name: str):
-    """'vehicle.a_g' -> ('vehicle', 'a_g'); 'road_FL' -> (None, 'road_FL')."""
-    if "." in name:
-        element, connector = name.split(".", 1)
-        return element, connector
-    return None, name
-
-
-def _key(key):
-    """An override's key, ``"component.variable"`` or ``(component, variable)``."""
-    return _split(key) if isinstance(key, str) else tuple(key)
-
-
 def check_parameters(system, variables: dict, values: dict) -> dict:
     """`cosim.system.parameter_problems`, raising a `ParameterError` that lists every
     problem (one per line, ``parameter component.variable: ...``); returns the start
@@ -319,7 +306,7 @@ def system_parameters(system, scenario: Optional[str] = None,
                      for c in sysd.components}
         values = dict(parameter_set(sysd, scenario)) if scenario is not None else {}
         for key, value in (parameters or {}).items():
-            values[_key(key)] = value
+            values[_parameter_key(key)] = value
         start = check_parameters(sysd, variables, values)
     return {(c, v): value for c, given in start.items() for v, value in given.items()}
 
@@ -466,7 +453,7 @@ class Execution:
 
     def has(self, name: str) -> bool:
         """Whether ``name`` (``"component.variable"``, or a system input) can be recorded."""
-        element, connector = _split(name)
+        element, connector = _split_name(name)
         if element is None:
             return connector in self.system.inputs
         var = self.variables.get(element, {}).get(connector)
@@ -509,7 +496,7 @@ class Execution:
         values_set = dict(parameter_set(sysd, scenario)) if scenario is not None else {}
         overrides = dict(parameters or {})
         for key, value in overrides.items():
-            values_set[_key(key)] = value
+            values_set[_parameter_key(key)] = value
         unknown = [n for n in (order or ()) if n not in components]
         if unknown:
             raise UsageError(f"order names unknown component(s) {unknown}; the system has "
@@ -522,7 +509,7 @@ class Execution:
             algorithm=self.algorithm, extrapolation=self.extrapolation,
             output_interval=self.every * self.step, order=tuple(names_order),
             replaced={k: str(v) for k, v in self.replace.items()},
-            parameters={"{}.{}".format(*_key(k)): v for k, v in overrides.items()},
+            parameters={"{}.{}".format(*_parameter_key(k)): v for k, v in overrides.items()},
             inputs=inputs.describe() if inputs is not None else {})
         record = self.all_signals() if record is None else tuple(record)
         start_values = check_parameters(sysd, self.variables, values_set)
@@ -531,7 +518,7 @@ class Execution:
 
     def _resolve(self, name: str, what: str, index: dict, sources: dict, slot) -> int:
         """The value-vector slot of a recorded signal (an input: the value that drives it)."""
-        element, connector = _split(name)
+        element, connector = _split_name(name)
         key = (element, connector)
         if element is not None and element not in self.components:
             raise UsageError(f"{what} {name}: unknown component {element!r}; the system has "
@@ -587,7 +574,7 @@ class Execution:
         system connector drives), and those the observers give."""
         units = {"time": "s"}
         for name, _ in record_cols:
-            element, connector = _split(name)
+            element, connector = _split_name(name)
             var = self.variables.get(element, {}).get(connector) if element is not None \
                 else None
             if var is None and element is None:  # a system input: the unit of what it drives

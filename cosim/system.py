@@ -555,6 +555,12 @@ def _split_name(name: str) -> Tuple[Optional[str], str]:
     return (element, rest) if dot else (None, name)
 
 
+def _parameter_key(key) -> Tuple[Optional[str], str]:
+    """An override's key, ``"component.variable"`` (`_split_name`) or a ``(component,
+    variable)`` pair."""
+    return _split_name(key) if isinstance(key, str) else tuple(key)
+
+
 def _item_values(components):
     """A function ``(name, text) -> value`` that gives the value of the ``ssv:Enumeration``
     item ``text`` (SSP 1.0 writes an enumeration parameter by its item's name) from the
@@ -853,7 +859,7 @@ def parameter_problems(system: System, variables: Mapping, values: Mapping,
     lead = f"{where}: " if where else ""
     problems: List[Problem] = []
     for key, value in values.items():
-        element, name = _split_name(key) if isinstance(key, str) else tuple(key)
+        element, name = _parameter_key(key)
         if element is None:
             problems.append(Problem(None, name, f"{lead}names no component (names are "
                                     "<component>.<variable>)"))

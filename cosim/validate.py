@@ -1741,6 +1741,22 @@ def _ssp_schema(name: str):
     return _schema(Path(ssd.__file__).parent / "schema" / name)
 
 
+def _ssp_tree(file: Path, label: str, schema_name: str, problems: List[str]):
+    """``file`` parsed and valid against the SSP 1.0 schema ``schema_name``, or None with
+    why appended to ``problems``."""
+    from lxml import etree
+    try:
+        tree = etree.parse(str(file))
+    except (etree.XMLSyntaxError, OSError) as e:
+        problems.append(f"{label}: not well-formed XML: {e}")
+        return None
+    schema = _ssp_schema(schema_name)
+    if not schema.validate(tree):
+        problems += [f"{label} line {e.line}: {e.message}" for e in schema.error_log]
+        return None
+    return tree
+
+
 def _ssp_units(parent) -> Dict[str, Optional[tuple]]:
     """``{unit name: (exponents..., factor, offset) or None}`` of an ssc Units element."""
     units = {}
@@ -1814,22 +1830,14 @@ def _resolve(base: Path, source: str) -> Tuple[Optional[Path], bool]:
 def _ssp_checks(path: Path, root: Path, single: Optional[Path], archive: bool,
                 out: _Checks, fmu_models: Dict[Path, Tuple[Optional[_Model], List[str]]]):
     """The SSP's own checks; returns the FMU files it references with their users."""
-    from lxml import etree
-
     # -- SSD schema
     docs: List[_SspDoc] = []
     problems = []
     t = time.perf_counter()
     for f in _ssd_files(root, single):
         label = f.name if single is None else str(f)
-        try:
-            tree = etree.parse(str(f))
-        except (etree.XMLSyntaxError, OSError) as e:
-            problems.append(f"{label}: not well-formed XML: {e}")
-            continue
-        schema = _ssp_schema("SystemStructureDescription.xsd")
-        if not schema.validate(tree):
-            problems += [f"{label} line {e.line}: {e.message}" for e in schema.error_log]
+        tree = _ssp_tree(f, label, "SystemStructureDescription.xsd", problems)
+        if tree is None:
             continue
         r = tree.getroot()
         docs.append(_SspDoc(label, f, r, _ssp_units(r.find("ssd:Units", _NS))))
@@ -1861,16 +1869,9 @@ def _ssp_checks(path: Path, root: Path, single: Optional[Path], archive: bool,
     ssv_roots: Dict[Path, object] = {}
     problems = []
     for p, label in sorted(ssv_files.items()):
-        try:
-            tree = etree.parse(str(p))
-        except (etree.XMLSyntaxError, OSError) as e:
-            problems.append(f"{label}: not well-formed XML: {e}")
-            continue
-        schema = _ssp_schema("SystemStructureParameterValues.xsd")
-        if not schema.validate(tree):
-            problems += [f"{label} line {e.line}: {e.message}" for e in schema.error_log]
-            continue
-        ssv_roots[p] = tree.getroot()
+        tree = _ssp_tree(p, label, "SystemStructureParameterValues.xsd", problems)
+        if tree is not None:
+            ssv_roots[p] = tree.getroot()
     if problems:
         out.add("SSV schema", "fail", _listing(problems), time.perf_counter() - t)
     elif not docs:

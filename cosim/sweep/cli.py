@@ -9,6 +9,7 @@ import sys
 from pathlib import Path
 from typing import Dict
 
+from cosim.car import DEFAULT_SYSTEM
 from cosim.cli_common import split_assignment
 from cosim.errors import UsageError
 from cosim.lifecycle import Interrupted
@@ -42,7 +43,7 @@ def add_parser(subparsers):
                     "cached in OUT/cache and not computed again.")
     p.add_argument("--config", metavar="TOML", help="the sweep in a TOML file; options "
                                                     "given here override its entries")
-    p.add_argument("--system", default=str(Path("fmus") / "FullVehicle.ssp"),
+    p.add_argument("--system", default=str(DEFAULT_SYSTEM),
                    help="SSP file (default: fmus/FullVehicle.ssp)")
     p.add_argument("--scenario", metavar="VALUES", help="scenarios, e.g. passive,combined "
                                                         "(default: combined)")
