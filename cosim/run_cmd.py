@@ -6,6 +6,7 @@ import sys
 from pathlib import Path
 
 from cosim.cli_common import DEFAULT_SYSTEM, parse_replace, parse_set, system_path
+from cosim.errors import UsageError
 
 
 def add_parser(sub) -> None:
@@ -102,10 +103,18 @@ def _cmd_run(args) -> int:
                           out_dir=out, progress=False if args.no_progress else None)
             if car.is_car(ex):
                 kind["car"] = True
+                if args.input:
+                    where = ("comes from --road-class, --seed, --road-mode or --road-csv"
+                             if ex.system.inputs else "is inside it (a RoadPlayback FMU)")
+                    raise UsageError(f"--input {args.input}: {system} is the car, whose road "
+                                     f"{where}; --input feeds a system that is not the car")
                 road = _road_from_args(args, args.duration) if ex.system.inputs else None
                 return car.run_on(ex, scenario=args.scenario or "combined", road=road,
                                   **common)
             kind["car"] = False
+            if args.road_csv:
+                raise UsageError(f"--road-csv {args.road_csv}: {system} is not the car (it has "
+                                 "no 'vehicle' component); feed its inputs with --input CSV")
             inputs = None
             if args.input:
                 from fmpy.util import read_csv

@@ -186,3 +186,21 @@ def test_mr_cosim_run_takes_any_system(ssp, tmp_path):
     np.testing.assert_allclose(rows["integrator.y"], analytic(rows["time"], 0.01, "jacobi"),
                                rtol=0, atol=1e-9)  # the CSV holds 10 significant digits
     assert not (out / "signals.png").exists()  # the car's figure is the car's
+
+
+@pytest.mark.fmu
+@pytest.mark.native
+@pytest.mark.subprocess
+def test_run_refuses_the_options_of_the_other_kind_of_system(ssp, system_ssp, tmp_path):
+    # --road-csv for a system that is not the car, --input for the car: named, exit 2,
+    # never silently ignored
+    def run(*args):
+        return subprocess.run([sys.executable, "-m", "cosim.cli", "run", "--duration", "0.1",
+                               "--no-plot", *map(str, args)],
+                              capture_output=True, text=True, timeout=300)
+    proc = run("--system", ssp, "--road-csv", tmp_path / "road.csv", "--out", tmp_path / "a")
+    assert proc.returncode == 2 and "is not the car" in proc.stderr and \
+        "--input CSV" in proc.stderr and "Traceback" not in proc.stderr, proc.stderr
+    proc = run("--system", system_ssp, "--input", tmp_path / "x.csv", "--out", tmp_path / "b")
+    assert proc.returncode == 2 and "is the car" in proc.stderr and \
+        "Traceback" not in proc.stderr, proc.stderr
