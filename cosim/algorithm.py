@@ -67,6 +67,17 @@ class CosimError(MrCosimError, RuntimeError):
         super().__init__(f"{text}: {log_text}" if log_text else text)
 
 
+class Terminated(Exception):
+    """An FMU ended the simulation itself: its fmi2DoStep returned fmi2Discard and
+    ``fmi2GetBooleanStatus(fmi2Terminated)`` says true (FMI 2.0 §4.2.3). Not an error: the
+    run ends at ``time``, the last communication point every slave completed."""
+
+    def __init__(self, instance: str, time: float, last_successful: float | None = None):
+        self.instance, self.time, self.last_successful = instance, time, last_successful
+        super().__init__(f"{instance} ended the simulation at t={time:.6g} s (fmi2DoStep "
+                         "returned fmi2Discard and fmi2Terminated is true)")
+
+
 class Slave(Protocol):
     """What the loop needs of a slave: its name, and set, step and get on fixed index lists."""
 
@@ -93,6 +104,15 @@ class Route:
     #: positions (within ``inputs``) extrapolated to the step's midpoint, see
     #: :func:`step_gauss_seidel`; None: none
     extrapolate: np.ndarray = None
+    #: the affine map ``a * x + b`` of each input's connection (unit conversion, SSP
+    #: LinearTransformation), applied after the gather; None: every map is the identity
+    factor: np.ndarray = None
+    offset: np.ndarray = None
+    #: String inputs and outputs: indices into ``strings``, the system's String values
+    #: (bytes), which the value vector cannot hold
+    str_inputs: Sequence[int] = ()
+    str_outputs: Sequence[int] = ()
+    strings: list = None
 
     def __post_init__(self):
         self.inputs = np.asarray(self.inputs, dtype=np.intp)
@@ -104,22 +124,68 @@ class Route:
             self.extrapolate = None
         if self.extrapolate is not None:
             self.extrapolate = np.asarray(self.extrapolate, dtype=np.intp)
+        if self.factor is not None:
+            self.factor = np.asarray(self.factor, dtype=np.float64)
+            self.offset = np.asarray(self.offset, dtype=np.float64)
+        self.str_inputs, self.str_outputs = list(self.str_inputs), list(self.str_outputs)
+        self.n_real_in = getattr(self.slave, "n_real_inputs", len(self.inputs))
         self._previous = None
+
+    @property
+    def has_inputs(self) -> bool:
+        return bool(len(self.inputs) or self.str_inputs)
+
+    @property
+    def has_outputs(self) -> bool:
+        return bool(len(self.outputs) or self.str_outputs)
+
+
+def _gather(r: Route, values: np.ndarray) -> None:
+    """The route's inputs from ``values`` into its buffer, through the connections' maps
+    (the same operations as ``set_inputs`` in cosim/_stepcore.c: ``x * a + b``)."""
+    np.take(values, r.inputs, out=r.buffer)
+    if r.factor is not None:
+        real = r.buffer[:r.n_real_in]
+        np.multiply(real, r.factor[:r.n_real_in], out=real)
+        np.add(real, r.offset[:r.n_real_in], out=real)
+
+
+def _set_strings(r: Route) -> None:
+    if r.str_inputs:
+        r.slave.set_strings([r.strings[i] for i in r.str_inputs])
 
 
 def _set(r: Route, values: np.ndarray) -> None:
-    np.take(values, r.inputs, out=r.buffer)
-    r.slave.set_inputs(r.buffer)
+    _gather(r, values)
+    if len(r.inputs):
+        r.slave.set_inputs(r.buffer)
+    _set_strings(r)
 
 
 def _set_extrapolated(r: Route, values: np.ndarray) -> None:
     """Inputs known only at t_k, extrapolated linearly to t_k + h/2."""
-    np.take(values, r.inputs, out=r.buffer)
+    _gather(r, values)
     current = r.buffer[r.extrapolate]
     if r._previous is not None:
         r.buffer[r.extrapolate] = 1.5 * current - 0.5 * r._previous
     r._previous = current
     r.slave.set_inputs(r.buffer)
+    _set_strings(r)
+
+
+def _get(r: Route, values: np.ndarray) -> None:
+    if len(r.outputs):
+        values[r.outputs] = r.slave.get_outputs()
+    if r.str_outputs:
+        for i, text in zip(r.str_outputs, r.slave.get_strings()):
+            r.strings[i] = text
+
+
+def read_outputs(routes: Sequence[Route], values: np.ndarray) -> None:
+    """Every route's outputs into ``values`` (its Strings into its list of strings)."""
+    for r in routes:
+        if r.has_outputs:
+            _get(r, values)
 
 
 def initialise(routes: Sequence[Route], values: np.ndarray, passes: int | None = None) -> None:
@@ -130,10 +196,10 @@ def initialise(routes: Sequence[Route], values: np.ndarray, passes: int | None =
     """
     for _ in range(passes or len(routes) + 1):
         for r in routes:
-            if len(r.inputs):
+            if r.has_inputs:
                 _set(r, values)
-            if len(r.outputs):
-                values[r.outputs] = r.slave.get_outputs()
+            if r.has_outputs:
+                _get(r, values)
 
 
 def step_gauss_seidel(routes: Sequence[Route], values: np.ndarray, time: float,
@@ -145,37 +211,41 @@ def step_gauss_seidel(routes: Sequence[Route], values: np.ndarray, time: float,
     for r in routes:
         if r.extrapolate is not None:
             _set_extrapolated(r, values)
-        elif len(r.inputs):
+        elif r.has_inputs:
             _set(r, values)
         r.slave.do_step(time, step)
-        if len(r.outputs):
-            values[r.outputs] = r.slave.get_outputs()
+        if r.has_outputs:
+            _get(r, values)
 
 
 def step_jacobi(routes: Sequence[Route], values: np.ndarray, time: float, step: float) -> None:
     for r in routes:
-        if len(r.inputs):
+        if r.has_inputs:
             _set(r, values)
     for r in routes:
         r.slave.do_step(time, step)
     for r in routes:
-        if len(r.outputs):
-            values[r.outputs] = r.slave.get_outputs()
+        if r.has_outputs:
+            _get(r, values)
 
 
 STEPPERS = {"gauss-seidel": step_gauss_seidel, "jacobi": step_jacobi}
 
 
-def lagging_inputs(order: Sequence[str], input_sources: Sequence[Sequence]) -> list:
+def lagging_inputs(order: Sequence[str], input_sources: Sequence[Sequence],
+                   held: Sequence[Sequence[bool]] | None = None) -> list:
     """For each slave in Gauss-Seidel ``order``, the positions of its inputs whose source
     slave steps at the same place or later in the sweep (so the value it gets is from t_k,
     not t_{k+1}). ``input_sources[i][j]`` is the source slave name of input j of slave i,
-    or None for a system input (a signal the master knows at every time: not lagging)."""
+    or None for a system input (a signal the master knows at every time: not lagging).
+    ``held[i][j]`` true: a value that is held, never extrapolated (a discrete signal,
+    `cosim.connections.held`), so not lagging either."""
     position = {name: i for i, name in enumerate(order)}
     out = []
     for i, sources in enumerate(input_sources):
+        keep = held[i] if held is not None else [False] * len(sources)
         out.append([j for j, src in enumerate(sources)
-                    if src is not None and position.get(src, -1) >= i])
+                    if src is not None and not keep[j] and position.get(src, -1) >= i])
     return out
 
 
@@ -188,6 +258,13 @@ class SystemInputs:
         self.slots = np.asarray(slots, dtype=np.int64)
         self.rows = rows
 
+
+#: The groups of FMI 2.0 types a slave sets and gets with one call each, in
+#: `cosim.connections.TYPE_RANK` order (an Enumeration is set as an Integer)
+_GROUPS = (("Real", ("Real",)), ("Integer", ("Integer", "Enumeration")),
+           ("Boolean", ("Boolean",)), ("String", ("String",)))
+#: fmi2StatusKind: fmi2LastSuccessfulTime, fmi2Terminated
+_FMI2_LAST_SUCCESSFUL_TIME, _FMI2_TERMINATED = 2, 3
 
 #: Steps per block: the loop hands the observers the values of this many steps at a time.
 BLOCK = 1000
@@ -280,7 +357,7 @@ class _PythonLoop:
         for j in range(n):
             try:
                 stepper(routes, values, t0 + (k0 + j) * step, step)
-            except CosimError as exc:
+            except (CosimError, Terminated) as exc:
                 return j, exc
             if rows is not None:
                 values[slots] = rows[j]
@@ -298,20 +375,35 @@ class _CoreLoop:
 
     name = "c"
     #: positions in a route's row of ``meta``, as the enum in cosim/_stepcore.c
-    N_EXT, HAVE_PREV = 4, 6
+    N_EXT, HAVE_PREV, WIDTH = 4, 6, 17
+    #: the functions of the failure codes FN_* in cosim/_stepcore.c
+    FUNCTIONS = ("fmi2SetReal", "fmi2DoStep", "fmi2GetReal", "fmi2SetInteger",
+                 "fmi2GetInteger", "fmi2SetBoolean", "fmi2GetBoolean", "fmi2SetString",
+                 "fmi2GetString")
 
     def __init__(self, native, routes, values, algorithm, step, t0):
         self.native, self.routes, self.values = native, routes, values
         self.algorithm, self.step, self.t0 = (0 if algorithm == "gauss-seidel" else 1), step, t0
         meta, ptrs = [], []
         in_idx, in_vr, out_idx, out_vr, ext_pos, prev = [], [], [], [], [], []
+        factor, offset, str_idx, str_vr = [], [], [], []
         self.functions = [r.slave.fmi_functions() for r in routes]
+        self.strings = next((r.strings for r in routes if r.strings is not None), [])
         for r, f in zip(routes, self.functions):
             ext = [] if (r.extrapolate is None or self.algorithm == 1) else list(r.extrapolate)
+            n_si, n_so = len(r.str_inputs), len(r.str_outputs)
             meta.append([len(r.inputs), len(in_idx), len(r.outputs), len(out_idx), len(ext),
-                         len(ext_pos), int(r._previous is not None), int(f["release_gil"])])
-            ptrs.append([f["set"], f["step"], f["get"], f["component"]])
-            if len(f["input_vrs"]) != len(r.inputs) or len(f["output_vrs"]) != len(r.outputs):
+                         len(ext_pos), int(r._previous is not None), int(f["release_gil"]),
+                         f["n_inputs_of"]["Integer"], f["n_inputs_of"]["Boolean"],
+                         f["n_outputs_of"]["Integer"], f["n_outputs_of"]["Boolean"],
+                         n_si, len(str_idx), n_so, len(str_idx) + n_si,
+                         int(r.factor is not None)])
+            ptrs.append([f["set"], f["step"], f["get"], f["component"], f["set_integer"],
+                         f["get_integer"], f["set_boolean"], f["get_boolean"],
+                         f["set_string"], f["get_string"]])
+            if len(f["input_vrs"]) != len(r.inputs) or len(f["output_vrs"]) != len(r.outputs) \
+                    or len(f["string_input_vrs"]) != n_si \
+                    or len(f["string_output_vrs"]) != n_so:
                 raise ValueError(f"{r.slave.name}: the route has {len(r.inputs)} inputs and "
                                  f"{len(r.outputs)} outputs but the slave is connected with "
                                  f"{len(f['input_vrs'])} and {len(f['output_vrs'])}")
@@ -321,8 +413,20 @@ class _CoreLoop:
             out_vr += list(f["output_vrs"])
             ext_pos += ext
             prev += list(r._previous) if r._previous is not None else [0.0] * len(ext)
-        self.meta = np.array(meta, dtype=np.int64).reshape(len(routes), 8)
-        self.ptrs = np.array(ptrs, dtype=np.uint64).reshape(len(routes), 4)
+            factor += list(r.factor) if r.factor is not None else [1.0] * len(r.inputs)
+            offset += list(r.offset) if r.offset is not None else [0.0] * len(r.inputs)
+            str_idx += r.str_inputs + r.str_outputs
+            str_vr += list(f["string_input_vrs"]) + list(f["string_output_vrs"])
+        self.meta = np.array(meta, dtype=np.int64).reshape(len(routes), self.WIDTH)
+        self.ptrs = np.array(ptrs, dtype=np.uint64).reshape(len(routes), 10)
+        self.in_factor = np.array(factor, dtype=np.float64)
+        self.in_offset = np.array(offset, dtype=np.float64)
+        self.str_idx = np.array(str_idx, dtype=np.int64)
+        self.str_vr = np.array(str_vr, dtype=np.uint32)
+        self.int_work = np.zeros(max([len(r.inputs) + len(r.outputs) for r in routes],
+                                     default=0) + 1, dtype=np.int32)
+        self.str_work = np.zeros(max([len(r.str_inputs) + len(r.str_outputs) for r in routes],
+                                     default=0) + 1, dtype=np.uint64)
         self.in_idx = np.array(in_idx, dtype=np.int64)
         self.in_vr = np.array(in_vr, dtype=np.uint32)
         self.out_idx = np.array(out_idx, dtype=np.int64)
@@ -344,14 +448,15 @@ class _CoreLoop:
             self.ptrs, self.meta, self.in_idx, self.in_vr, self.out_idx, self.out_vr,
             self.ext_pos, self.prev, self.in_work, self.out_work, self.values,
             self.algorithm, self.t0, self.step, k0, n, slots, rows, rec, self.fmi_ns,
-            self.timed)
+            self.timed, self.in_factor, self.in_offset, self.int_work, self.str_idx,
+            self.str_vr, self.str_work, self.strings)
         if route < 0:
             return done, None
         slave = self.routes[route].slave
         time = self.t0 + (k0 + done) * self.step
         try:
-            slave.failed(status, ("fmi2SetReal", "fmi2DoStep", "fmi2GetReal")[function], time)
-        except CosimError as exc:
+            slave.failed(status, self.FUNCTIONS[function], time)
+        except (CosimError, Terminated) as exc:
             return done, exc
         return done, None  # pragma: no cover - failed() always raises
 
@@ -394,6 +499,8 @@ class FmuSlave:
         self.unzip = extract(self.path, Path(work_dir) / name, f"{name}: {self.path}",
                              kind="FMU") if unzip_dir is None else Path(unzip_dir)
         self.log_tail = collections.deque(maxlen=20)
+        #: messages the FMU logged with status fmi2Error or worse
+        self.errors_logged = 0
         self.time = 0.0
         self._fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=str(self.unzip),
                               modelIdentifier=self.md.coSimulation.modelIdentifier,
@@ -427,6 +534,8 @@ class FmuSlave:
         self._fn_set, self._fn_step, self._fn_get = (
             self._timed(f) if timed else f
             for f in (calls.fmi2SetReal, calls.fmi2DoStep, calls.fmi2GetReal))
+        self._typed = False
+        self.n_real_inputs = 0
 
     def _timed(self, function):
         clock = _time.perf_counter
@@ -441,6 +550,8 @@ class FmuSlave:
     # --- logging and the one status check -----------------------------------------
     def _log(self, _instance, status, category, message):
         self.log_tail.append((status, message))
+        if status >= 3:
+            self.errors_logged += 1
         if status >= 1:
             log.log(logging.WARNING if status == 1 else logging.ERROR,
                     "%s [%s]: %s", self.name, category, message)
@@ -453,11 +564,37 @@ class FmuSlave:
 
     def _check(self, status: int, function: str) -> None:
         if status > 1:
+            # an FMU that ends the simulation: a discarded step, fmi2Terminated true and no
+            # error logged (pythonfmu reports fmi2Terminated true after any step its slave
+            # refuses, and a refusal logs its reason as an error: that is a failure)
+            if status == 2 and function == "fmi2DoStep" and not self.errors_logged \
+                    and self._terminated():
+                raise Terminated(self.name, self.time, self._last_successful_time())
             if status >= 4:
                 self._state = "fatal"
             text = " | ".join(m for s, m in self.log_tail if s >= 2) or \
                 " | ".join(m for _, m in self.log_tail)
             raise CosimError(self.name, function, status, self.time, text)
+
+    def _terminated(self) -> bool:
+        """fmi2GetBooleanStatus(fmi2Terminated), after a discarded step (False if the FMU
+        cannot tell)."""
+        flag = c_int(0)
+        try:
+            status = self._dll.fmi2GetBooleanStatus(self._c, _FMI2_TERMINATED,
+                                                    ctypes.byref(flag))
+        except Exception:  # pragma: no cover - a library without the function
+            return False
+        return status <= 1 and bool(flag.value)
+
+    def _last_successful_time(self) -> float | None:
+        value = c_double(0.0)
+        try:
+            status = self._dll.fmi2GetRealStatus(self._c, _FMI2_LAST_SUCCESSFUL_TIME,
+                                                 ctypes.byref(value))
+        except Exception:  # pragma: no cover
+            return None
+        return value.value if status <= 1 else None
 
     # --- set-up -------------------------------------------------------------------
     def value_reference(self, variable: str) -> int:
@@ -482,19 +619,72 @@ class FmuSlave:
             elif var.type == "Boolean":
                 self._check(self._dll.fmi2SetBoolean(self._c, vr, 1, (c_int * 1)(bool(value))),
                             f"fmi2SetBoolean({name})")
+            elif var.type == "String":
+                text = (ctypes.c_char_p * 1)(str(value).encode("utf-8"))
+                self._check(self._dll.fmi2SetString(self._c, vr, 1, text),
+                            f"fmi2SetString({name})")
             else:
                 raise ValueError(f"{self.name}.{name}: type {var.type} cannot be set here")
 
     def connect(self, inputs: Sequence[str], outputs: Sequence[str]) -> None:
-        """Fix the inputs set and the outputs got at every step, and allocate their buffers."""
+        """Fix the inputs set and the outputs got at every step, and allocate their buffers.
+
+        ``inputs`` and ``outputs`` come in the order of `cosim.connections.TYPE_RANK`:
+        the Reals, the Integers and Enumerations, the Booleans, the Strings. All but the
+        Strings travel in the value vector as doubles (:meth:`set_inputs`,
+        :meth:`get_outputs`); the Strings as bytes (:meth:`set_strings`,
+        :meth:`get_strings`)."""
+        from cosim.connections import TYPE_RANK
+        for names in (inputs, outputs):
+            ranks = [TYPE_RANK[self.variables[n].type] for n in names]
+            if ranks != sorted(ranks):
+                raise ValueError(f"{self.name}: connect() takes the variables sorted by type "
+                                 f"(Real, Integer, Boolean, String), not {list(names)}")
+
+        def of(names, *types):
+            return [n for n in names if self.variables[n].type in types]
+
+        def vrs(names):
+            return (c_uint * len(names))(*[self.value_reference(v) for v in names])
+
         def buffers(names):
             n = len(names)
-            vr = (c_uint * n)(*[self.value_reference(v) for v in names])
             data = (c_double * n)()
-            return vr, data, (np.ctypeslib.as_array(data) if n else np.zeros(0))
-        self._in_vr, self._in_buf, self._in_np = buffers(inputs)
-        self._out_vr, self._out_buf, self._out_np = buffers(outputs)
-        self._n_in, self._n_out = len(inputs), len(outputs)
+            return vrs(names), data, (np.ctypeslib.as_array(data) if n else np.zeros(0))
+
+        def ints(n):
+            data = (c_int * n)()
+            return data, (np.ctypeslib.as_array(data) if n else np.zeros(0, dtype=np.intc))
+
+        numeric_in = [n for n in inputs if self.variables[n].type != "String"]
+        numeric_out = [n for n in outputs if self.variables[n].type != "String"]
+        self._in_vr, self._in_buf, self._in_np = buffers(numeric_in)
+        self._out_vr, self._out_buf, self._out_np = buffers(numeric_out)
+        self._n_in, self._n_out = len(numeric_in), len(numeric_out)
+        self.n_inputs_of = {t: len(of(inputs, *ts)) for t, ts in _GROUPS}
+        self.n_outputs_of = {t: len(of(outputs, *ts)) for t, ts in _GROUPS}
+        self.n_real_inputs = self.n_inputs_of["Real"]
+        self._typed = any(self.n_inputs_of[t] or self.n_outputs_of[t]
+                          for t in ("Integer", "Boolean", "String"))
+        # per type: value references (views into the ones above) and integer buffers
+        self._groups_in, self._groups_out = self._groups(numeric_in, ints), \
+            self._groups(numeric_out, ints)
+        self._str_in_vr, self._str_out_vr = vrs(of(inputs, "String")), \
+            vrs(of(outputs, "String"))
+        self._str_in_buf = (ctypes.c_char_p * len(self._str_in_vr))()
+        self._str_out_buf = (ctypes.c_char_p * len(self._str_out_vr))()
+
+    def _groups(self, names, ints):
+        """``[(type, start, stop, value references, c_int buffer, its numpy view)]`` for the
+        Integer and Boolean parts of ``names`` (the Reals are the head of the buffer)."""
+        out, start = [], 0
+        for type_, types in _GROUPS:
+            n = sum(1 for v in names if self.variables[v].type in types)
+            if type_ != "Real" and n:
+                vr = (c_uint * n)(*[self.value_reference(v) for v in names[start:start + n]])
+                out.append((type_, start, start + n, vr) + ints(n))
+            start += n
+        return out
 
     def setup(self, start_time: float) -> None:
         self.time = start_time
@@ -523,8 +713,17 @@ class FmuSlave:
             self.fmi_time += seconds
         return {"set": address(dll.fmi2SetReal), "step": address(dll.fmi2DoStep),
                 "get": address(dll.fmi2GetReal), "component": self._c,
+                "set_integer": address(dll.fmi2SetInteger),
+                "get_integer": address(dll.fmi2GetInteger),
+                "set_boolean": address(dll.fmi2SetBoolean),
+                "get_boolean": address(dll.fmi2GetBoolean),
+                "set_string": address(dll.fmi2SetString),
+                "get_string": address(dll.fmi2GetString),
                 "input_vrs": list(self._in_vr) if self._n_in else [],
                 "output_vrs": list(self._out_vr) if self._n_out else [],
+                "n_inputs_of": self.n_inputs_of, "n_outputs_of": self.n_outputs_of,
+                "string_input_vrs": list(self._str_in_vr),
+                "string_output_vrs": list(self._str_out_vr),
                 "release_gil": not self.python_fmu, "timed": self.timed,
                 "add_fmi_time": add_fmi_time}
 
@@ -535,9 +734,45 @@ class FmuSlave:
     def set_inputs(self, values: np.ndarray) -> None:
         if values is not self._in_np:
             self._in_np[:] = values
-        status = self._fn_set(self._c, self._in_vr, self._n_in, self._in_buf)
+        if not self._typed:
+            status = self._fn_set(self._c, self._in_vr, self._n_in, self._in_buf)
+            if status > 1:
+                self._check(status, "fmi2SetReal")
+            return
+        if self.n_real_inputs:
+            status = self._fn_set(self._c, self._in_vr, self.n_real_inputs, self._in_buf)
+            if status > 1:
+                self._check(status, "fmi2SetReal")
+        dll = self._dll
+        for type_, start, stop, vr, buf, view in self._groups_in:
+            if type_ == "Integer":  # as nearbyint() in cosim/_stepcore.c
+                np.rint(self._in_np[start:stop], out=view, casting="unsafe")
+                status, function = dll.fmi2SetInteger(self._c, vr, stop - start, buf), \
+                    "fmi2SetInteger"
+            else:
+                view[:] = self._in_np[start:stop] != 0.0
+                status, function = dll.fmi2SetBoolean(self._c, vr, stop - start, buf), \
+                    "fmi2SetBoolean"
+            if status > 1:
+                self._check(status, function)
+
+    def set_strings(self, values: Sequence[bytes]) -> None:
+        """fmi2SetString of the String inputs of :meth:`connect`, as UTF-8 bytes."""
+        for j, text in enumerate(values):
+            self._str_in_buf[j] = text
+        status = self._dll.fmi2SetString(self._c, self._str_in_vr, len(values),
+                                         self._str_in_buf)
         if status > 1:
-            self._check(status, "fmi2SetReal")
+            self._check(status, "fmi2SetString")
+
+    def get_strings(self) -> list:
+        """fmi2GetString of the String outputs of :meth:`connect`, copied as bytes (the
+        FMU's buffers are valid only until its next call)."""
+        n = len(self._str_out_vr)
+        status = self._dll.fmi2GetString(self._c, self._str_out_vr, n, self._str_out_buf)
+        if status > 1:
+            self._check(status, "fmi2GetString")
+        return [self._str_out_buf[j] or b"" for j in range(n)]
 
     def do_step(self, time: float, step: float) -> None:
         self.time = time
@@ -546,9 +781,24 @@ class FmuSlave:
             self._check(status, "fmi2DoStep")
 
     def get_outputs(self) -> np.ndarray:
-        status = self._fn_get(self._c, self._out_vr, self._n_out, self._out_buf)
-        if status > 1:
-            self._check(status, "fmi2GetReal")
+        if not self._typed:
+            status = self._fn_get(self._c, self._out_vr, self._n_out, self._out_buf)
+            if status > 1:
+                self._check(status, "fmi2GetReal")
+            return self._out_np
+        n_real = self.n_outputs_of["Real"]
+        if n_real:
+            status = self._fn_get(self._c, self._out_vr, n_real, self._out_buf)
+            if status > 1:
+                self._check(status, "fmi2GetReal")
+        dll = self._dll
+        for type_, start, stop, vr, buf, view in self._groups_out:
+            get, function = (dll.fmi2GetInteger, "fmi2GetInteger") if type_ == "Integer" \
+                else (dll.fmi2GetBoolean, "fmi2GetBoolean")
+            status = get(self._c, vr, stop - start, buf)
+            if status > 1:
+                self._check(status, function)
+            self._out_np[start:stop] = view if type_ == "Integer" else (view != 0)
         return self._out_np
 
     # --- the end ---------------------------------------------------------------------

@@ -29,8 +29,9 @@ from typing import Optional, Protocol, Sequence
 
 import numpy as np
 
-from cosim.algorithm import (ALGORITHMS, CosimError, FmuSlave, Route, SystemInputs, check_core,
-                             initialise, lagging_inputs, run_steps)
+from cosim.algorithm import (ALGORITHMS, CosimError, FmuSlave, Route, SystemInputs, Terminated,
+                             check_core, initialise, lagging_inputs, log, read_outputs,
+                             run_steps)
 from cosim.errors import UsageError
 from cosim.lifecycle import (Interrupted, OutputFolder, check_signals, deferred_signals,
                              os_error_message, temporary_directory)
@@ -116,6 +117,14 @@ class RunSettings:
     parameters: dict = field(default_factory=dict)  # overrides "component.variable" -> value
     inputs: dict = field(default_factory=dict)  # what fed the system inputs (describe())
     replaced: dict = field(default_factory=dict)  # component -> FMU path put in its place
+    #: every value set before initialisation, typed as the FMU takes it (the parameter
+    #: set's, then the overrides): ``{"component.variable": 3.0, "c.strategy": 2, ...}``
+    values_set: dict = field(default_factory=dict)
+    #: FMU inputs no connection drives, with the start value they keep
+    unconnected_inputs: dict = field(default_factory=dict)
+    #: where the Gauss-Seidel order came from: "given", or "feedthrough" (the FMUs'
+    #: ModelStructure, `cosim.connections.feedthrough_order`)
+    order_from: str = "given"
 
 
 @dataclass
@@ -128,7 +137,7 @@ class RunResult:
     #: the FMUs), init_s (initialisation), step_s (the steps), close_s; wall_time_s is the
     #: whole call of run(), their sum
     timing: dict = field(default_factory=dict)
-    status: str = "ok"  # "ok", "failed" or "interrupted"
+    status: str = "ok"  # "ok", "terminated" (an FMU ended it), "failed" or "interrupted"
     error: Optional[str] = None
     time_reached: Optional[float] = None  # [s] the last communication point completed
     csv_path: Optional[Path] = None
@@ -139,6 +148,10 @@ class RunResult:
     #: the unit of every recorded signal (from the FMUs' model descriptions) and of every
     #: metric, ``{"time": "s", "vehicle.a_g": "m/s2", "body_acc_rms": "m/s^2", ...}``
     units: dict = field(default_factory=dict)
+    #: status "terminated": the FMU that ended the simulation and when (``instance``,
+    #: ``time``: the last communication point completed, ``last_successful_time``: what
+    #: the FMU reports, ``message``)
+    ended_by: Optional[dict] = None
     _data: Optional[dict] = None
 
     def data(self) -> dict:
@@ -177,6 +190,7 @@ class RunResult:
         its value (``{"metrics.body_acc_rms": "inf"}``)."""
         return strict_json({
             "status": self.status, "error": self.error, "time_reached": self.time_reached,
+            "ended_by": self.ended_by,
             "settings": _jsonable(asdict(self.settings)), "metrics": self.metrics,
             "n_steps": self.n_steps, "wall_time_s": self.wall_time_s,
             "timing": self.timing, "loop": self.loop, "units": self.units,
@@ -292,11 +306,32 @@ def check_parameters(system, variables: dict, values: dict) -> dict:
     return start
 
 
+#: ``scenario`` that applies no parameter set, not even the SSD's default binding
+NO_SCENARIO = "none"
+
+
+def scenario_values(system, scenario: Optional[str]):
+    """``(name of the set applied or None, its values)``: ``scenario`` None is the SSD's
+    default binding (system-level, else the components' inline bindings, as libcosim
+    applies them), :data:`NO_SCENARIO` ("none") no set at all, any other name that set
+    (a `UsageError` lists the known ones)."""
+    if scenario is not None and not isinstance(scenario, str):
+        raise UsageError(f"scenario must be the name of a parameter set or None but was "
+                         f"{scenario!r} ({type(scenario).__name__})")
+    if scenario == NO_SCENARIO:
+        return None, {}
+    name = system.default_parameter_set if scenario is None else scenario
+    if name is None:
+        return None, {}
+    return name, dict(parameter_set(system, name))
+
+
 def system_parameters(system, scenario: Optional[str] = None,
                       parameters: Optional[dict] = None) -> dict:
-    """The parameter values a run of ``system`` sets: parameter set ``scenario`` (None:
-    none) with ``parameters`` on top, checked against the FMUs (`check_parameters`), as
-    ``{(component, variable): value as the FMU takes it}``."""
+    """The parameter values a run of ``system`` sets: parameter set ``scenario``
+    (`scenario_values`: None the SSD's default, "none" none) with ``parameters`` on top,
+    checked against the FMUs (`check_parameters`), as ``{(component, variable): value as
+    the FMU takes it}``."""
     read = {}
     with open_system(system, check=False) as sysd:
         problems = check_system(sysd, model_descriptions=read)
@@ -304,7 +339,7 @@ def system_parameters(system, scenario: Optional[str] = None,
             raise SystemDescriptionError(str(system), problems)
         variables = {c.name: {v.name: v for v in read[Path(c.fmu)].modelVariables}
                      for c in sysd.components}
-        values = dict(parameter_set(sysd, scenario)) if scenario is not None else {}
+        values = scenario_values(sysd, scenario)[1]
         for key, value in (parameters or {}).items():
             values[_parameter_key(key)] = value
         start = check_parameters(sysd, variables, values)
@@ -345,12 +380,15 @@ def simulate(system, *, duration: float, step: float, scenario: Optional[str] = 
     """Run any FMI 2.0 co-simulation system and return its recorded result.
 
     ``system``: an ``.ssp``, a folder with ``SystemStructure.ssd`` or an ``.ssd``;
-    ``scenario``: a parameter set of the SSP (None: the SSD's default binding, if any, is
-    not applied either: the FMUs' own start values); ``parameters``: overrides
+    ``scenario``: a parameter set of the SSP (None: the SSD's default binding, its
+    system-level binding or else its components' inline bindings, as libcosim applies
+    them; ``"none"``: no set, the FMUs' own start values); ``parameters``: overrides
     ``{"component.variable": value}``; ``inputs``: the source of the system's own input
     connectors (:class:`TableInputs`); ``record``: names to record (default: the system
-    inputs and every output of every component); ``order``: the Gauss-Seidel order
-    (default: the SSD's). The rest as :meth:`Execution.run` and :class:`Execution`.
+    inputs and every output of every component but the Strings); ``order``: the
+    Gauss-Seidel order (default: from the FMUs' direct feedthrough,
+    `cosim.connections.feedthrough_order`). The rest as :meth:`Execution.run` and
+    :class:`Execution`.
     """
     def work():
         with Execution(system, duration=duration, step=step, t0=t0, algorithm=algorithm,
@@ -439,6 +477,14 @@ class Execution:
         self.model_descriptions = {name: read[Path(c.fmu)] for name, c in self.components.items()}
         self.variables = {name: {v.name: v for v in md.modelVariables}
                           for name, md in self.model_descriptions.items()}
+        from cosim.connections import connection_maps, unconnected_inputs, unit_definitions
+        #: ``{(component, input): (a, b)}``: the affine map of each Real connection that
+        #: changes its value (unit conversion, LinearTransformation)
+        self.connection_maps = connection_maps(
+            sysd, self.variables, {n: unit_definitions(md)
+                                   for n, md in self.model_descriptions.items()})[0]
+        #: FMU inputs left unconnected, which keep their start values
+        self.unconnected = unconnected_inputs(sysd, self.variables)
 
     def __enter__(self):
         return self
@@ -464,10 +510,13 @@ class Execution:
         return tuple(n for n in names if self.has(n))
 
     def all_signals(self) -> tuple:
-        """The system inputs, then every output of every component, in the SSD's order."""
+        """The system inputs, then every output of every component but the Strings (the
+        recorded rows are numbers: an Integer or Enumeration as its value, a Boolean as 0 or
+        1), in the SSD's order."""
         return tuple(self.system.inputs) + tuple(
             f"{c.name}.{v.name}" for c in self.system.components
-            for v in self.model_descriptions[c.name].modelVariables if v.causality == "output")
+            for v in self.model_descriptions[c.name].modelVariables
+            if v.causality == "output" and v.type != "String")
 
     # ----------------------------------------------------------------------------- the run
 
@@ -493,7 +542,7 @@ class Execution:
         temporary folder removed. Everything else is refused before any FMU loads.
         """
         sysd, components = self.system, self.components
-        values_set = dict(parameter_set(sysd, scenario)) if scenario is not None else {}
+        applied, values_set = scenario_values(sysd, scenario)
         overrides = dict(parameters or {})
         for key, value in overrides.items():
             values_set[_parameter_key(key)] = value
@@ -501,20 +550,73 @@ class Execution:
         if unknown:
             raise UsageError(f"order names unknown component(s) {unknown}; the system has "
                              f"{sorted(components)}")
-        names_order = list(order or ())
-        names_order += [c.name for c in sysd.components if c.name not in names_order]
+        if order:
+            names_order = list(order)
+            names_order += [c.name for c in sysd.components if c.name not in names_order]
+        else:
+            from cosim.connections import feedthrough_order
+            names_order = list(feedthrough_order(sysd, self.model_descriptions))
         out_dir = None if out_dir is None else Path(out_dir)
+        record = self.all_signals() if record is None else tuple(record)
+        start_values = check_parameters(sysd, self.variables, values_set)
         settings = RunSettings(
-            system=str(self.source), scenario=scenario, duration=self.duration, step=self.step,
+            system=str(self.source), scenario=applied, duration=self.duration, step=self.step,
             algorithm=self.algorithm, extrapolation=self.extrapolation,
             output_interval=self.every * self.step, order=tuple(names_order),
             replaced={k: str(v) for k, v in self.replace.items()},
             parameters={"{}.{}".format(*_parameter_key(k)): v for k, v in overrides.items()},
-            inputs=inputs.describe() if inputs is not None else {})
-        record = self.all_signals() if record is None else tuple(record)
-        start_values = check_parameters(sysd, self.variables, values_set)
+            inputs=inputs.describe() if inputs is not None else {},
+            values_set={f"{c}.{v}": value for c, given in start_values.items()
+                        for v, value in given.items()},
+            unconnected_inputs={f"{c}.{v}": start for c, v, start in self.unconnected},
+            order_from="given" if order else "feedthrough")
         return self._run(names_order, start_values, inputs, record, list(observers), out_dir,
                          settings, progress, timed)
+
+    def _type_of(self, key) -> str:
+        """The FMI type of a connection's source (a system input is Real)."""
+        element, connector = key
+        if element is None:
+            return "Real"
+        return self.variables[element][connector].type
+
+    def _routes(self, names_order, slaves, sources, index, strings, string_values) -> list:
+        """One :class:`cosim.algorithm.Route` per slave in ``names_order``: its inputs and
+        outputs sorted by type (each type has its own fmi2Set/fmi2Get call), the affine
+        map of each Real connection (units, LinearTransformation), the Strings apart, and
+        the lagging Real inputs that Gauss-Seidel extrapolates: never a held value
+        (`cosim.connections.held`: discrete or not Real)."""
+        from cosim.connections import held, type_sorted
+        maps = self.connection_maps
+        plan = []
+        for name in names_order:
+            table = self.variables[name]
+            ins = type_sorted([c for (e, c) in sources if e == name], table)
+            outs = type_sorted([c for (e, c) in index if e == name] +
+                               [c for (e, c) in strings if e == name], table)
+            plan.append((name, table, ins, outs,
+                         [sources[(name, c)] for c in ins if table[c].type != "String"]))
+        lagging = lagging_inputs(
+            names_order, [[e for e, _ in src] for *_, src in plan],
+            [[held(None if e is None else self.variables[e][c]) for e, c in src]
+             for *_, src in plan])
+        routes = []
+        for (name, table, ins, outs, src), lag in zip(plan, lagging):
+            slaves[name].connect(ins, outs)
+            numeric_in = [c for c in ins if table[c].type != "String"]
+            numeric_out = [c for c in outs if table[c].type != "String"]
+            ab = [maps.get((name, c), (1.0, 0.0)) for c in numeric_in]
+            mapped = any(m != (1.0, 0.0) for m in ab)
+            routes.append(Route(
+                slaves[name], [index[s] for s in src], [index[(name, c)] for c in numeric_out],
+                extrapolate=lag if self.extrapolation == "midpoint" else None,
+                factor=[a for a, _ in ab] if mapped else None,
+                offset=[b for _, b in ab] if mapped else None,
+                str_inputs=[strings[sources[(name, c)]] for c in ins
+                            if table[c].type == "String"],
+                str_outputs=[strings[(name, c)] for c in outs if table[c].type == "String"],
+                strings=string_values))
+        return routes
 
     def _resolve(self, name: str, what: str, index: dict, sources: dict, slot) -> int:
         """The value-vector slot of a recorded signal (an input: the value that drives it)."""
@@ -531,7 +633,15 @@ class Execution:
                 raise UsageError(f"{what} {name}: {element} has no variable {connector!r}"
                                  + _did_you_mean(name, [f"{element}.{v}" for v in
                                                         self.variables[element]]))
+            if var.type == "String":
+                raise UsageError(f"{what} {name}: a String cannot be recorded (the recorded "
+                                 "rows are numbers); record the numbers it is made from")
             if var.causality == "input":
+                if key not in sources:
+                    raise UsageError(f"{what} {name}: an input that no connection drives "
+                                     f"keeps its start value ({var.start}); nothing to record")
+                if key in self.connection_maps:  # the value after the connection's map
+                    return slot((_MAPPED, key))
                 key = sources[key]  # an input is recorded as the value that drives it
             elif var.causality != "output":
                 raise UsageError(f"{what} {name}: only outputs and inputs can be recorded, "
@@ -604,18 +714,24 @@ class Execution:
         for name in sysd.inputs:
             slot((None, name))
         sources = {}  # (element, connector) of an input -> (element, connector) of its source
+        strings: dict = {}  # String sources -> their index in the list of String values
         for con in sysd.connections:
             if con.end_element is None:
                 continue  # a system output: nothing to drive
-            sources[(con.end_element, con.end_connector)] = (con.start_element,
-                                                             con.start_connector)
-            slot((con.start_element, con.start_connector))
+            source = (con.start_element, con.start_connector)
+            sources[(con.end_element, con.end_connector)] = source
+            if self._type_of(source) == "String":
+                strings.setdefault(source, len(strings))
+            else:
+                slot(source)
         record_cols = [(n, self._resolve(n, "record", index, sources, slot)) for n in record]
         columns_of = [[self._resolve(n, "signal", index, sources, slot) for n in obs.signals]
                       for obs in observers]
         check_room(n_steps // every + 1, len(record_cols) + 1, out_dir, step * every)
         for obs, cols in zip(observers, columns_of):
             obs.bind(cols)
+        mapped = [(i, index[sources[key]]) + self.connection_maps[key]
+                  for (marker, key), i in index.items() if marker is _MAPPED]
         values = np.zeros(len(index))
         external = self._feed(inputs, index)
 
@@ -630,6 +746,10 @@ class Execution:
         progress_obs = ProgressObserver(n_steps, settings.scenario or "run", enabled=progress)
         display_obs = EnvelopeObserver(names, columns, n_steps + 1)
         observers = [recorder] + observers + [progress_obs, display_obs]
+        # what the loop feeds: the observers, behind the maps of recorded inputs that pass
+        # a unit conversion or LinearTransformation
+        feed = [_MappedInputs(mapped, observers)] if mapped else observers
+        ended_by = None
 
         started = _time.perf_counter()
         marks = {}
@@ -654,19 +774,8 @@ class Execution:
                                  unzip_dir=unzipped[fmu])
                 stack.callback(slave.close)
                 slaves[name] = slave
-            inputs_of = {name: [(e, c) for (e, c) in sources if e == name]
-                         for name in names_order}
-            lagging = lagging_inputs(names_order, [[sources[key][0] for key in inputs_of[name]]
-                                                   for name in names_order])
-            routes = []
-            for name, lag in zip(names_order, lagging):
-                ins = inputs_of[name]
-                outs = [key for key in index if key[0] == name]
-                slaves[name].connect([c for _, c in ins], [c for _, c in outs])
-                routes.append(Route(slaves[name], [index[sources[key]] for key in ins],
-                                    [index[key] for key in outs],
-                                    extrapolate=lag if self.extrapolation == "midpoint"
-                                    else None))
+            string_values = [b""] * len(strings)
+            routes = self._routes(names_order, slaves, sources, index, strings, string_values)
             marks["loaded"] = _time.perf_counter()
             try:
                 check_signals("while the FMUs were loaded")
@@ -680,16 +789,21 @@ class Execution:
                 initialise(routes, values)
                 for name in names_order:
                     slaves[name].exit_initialization_mode()
-                for r in routes:
-                    if len(r.outputs):
-                        values[r.outputs] = r.slave.get_outputs()
-                for obs in observers:
-                    obs.observe(0, np.array([t0]), values[np.newaxis, :])
+                read_outputs(routes, values)
+                for obs in feed:
+                    obs.observe(0, np.array([t0]), values[np.newaxis, :].copy())
                 marks["initialised"] = _time.perf_counter()
                 check_signals("at initialisation", t0)
                 fmi_before = sum(sl.fmi_time for sl in slaves.values())
-                loop = run_steps(routes, values, n_steps, step, self.algorithm, t0, external,
-                                 observers, core=self.core)
+                try:
+                    loop = run_steps(routes, values, n_steps, step, self.algorithm, t0,
+                                     external, feed, core=self.core)
+                except Terminated as exc:  # an FMU ended the simulation: not an error
+                    status, loop = "terminated", getattr(exc, "loop", None)
+                    ended_by = {"instance": exc.instance, "time": exc.time,
+                                "last_successful_time": exc.last_successful,
+                                "message": str(exc)}
+                    log.info("%s", exc)
                 marks["stepped"] = _time.perf_counter()
                 fmi_time = sum(sl.fmi_time for sl in slaves.values()) - fmi_before
             except CosimError as exc:
@@ -704,7 +818,7 @@ class Execution:
             else:
                 failure = None
             finally:
-                for obs in observers:
+                for obs in feed:
                     obs.close()
         ended = _time.perf_counter()
         called = self._called
@@ -716,7 +830,9 @@ class Execution:
             timing["close_s"] = ended - marks["stepped"]
         if timed:
             timing["fmi_s"] = fmi_time
-        if failure is None:
+        if ended_by is not None:
+            reached = ended_by["time"]
+        elif failure is None:
             reached = t0 + n_steps * step
         else:
             reached = getattr(failure, "time", None)
@@ -731,7 +847,7 @@ class Execution:
                            error=error, time_reached=reached, csv_path=csv_path,
                            loop=loop or getattr(failure, "loop", None),
                            display=display_obs.data(),
-                           units=self._units(record_cols, observers),
+                           units=self._units(record_cols, observers), ended_by=ended_by,
                            _data=recorder.data() if isinstance(recorder, MemoryRecorder)
                            else None)
         if out_dir is not None:
@@ -741,6 +857,28 @@ class Execution:
             failure.result = result
             raise failure
         return result
+
+
+#: the marker of a value-vector slot that holds an input after its connection's map
+_MAPPED = type("_Mapped", (), {"__repr__": lambda self: "<mapped input>"})()
+
+
+class _MappedInputs:
+    """Computes, in each block of rows, the value an input gets through its connection's
+    map (``a * source + b``, as the loops compute it), then hands the rows on."""
+
+    def __init__(self, mapped, observers):
+        self.mapped, self.observers = mapped, observers
+
+    def observe(self, k, times, rows):
+        for dst, src, a, b in self.mapped:
+            rows[:, dst] = rows[:, src] * a + b
+        for obs in self.observers:
+            obs.observe(k, times, rows)
+
+    def close(self):
+        for obs in self.observers:
+            obs.close()
 
 
 def replace_components(sysd, replace: dict):

@@ -84,6 +84,12 @@ class Connection:
     start_connector: str
     end_element: Optional[str]
     end_connector: str
+    #: ``ssc:LinearTransformation`` (Real connections): ``end = factor * start + offset``,
+    #: applied after any unit conversion (SSP 1.0, SystemStructureCommon.xsd)
+    factor: float = 1.0
+    offset: float = 0.0
+    #: ``suppressUnitConversion="true"``: the value passes in the start's unit
+    suppress_unit_conversion: bool = False
 
     @property
     def start(self) -> str:
@@ -140,6 +146,9 @@ class System:
         code.
     source : Path or None
         The file or folder the system was read from, for messages.
+    connector_units, units : dict
+        The units the SSD's connectors declare and the SSD's unit definitions, from which
+        `connection_maps` converts between connectors of different units.
     """
 
     name: str
@@ -151,6 +160,12 @@ class System:
     default_parameter_set: Optional[str]
     ssd_connectors: Mapping = field(default_factory=dict)
     source: Optional[Path] = None
+    #: ``{element or None: {connector: unit name}}``: the units the SSD's connectors declare
+    #: (``<ssc:Real unit="mm"/>``)
+    connector_units: Mapping = field(default_factory=dict)
+    #: ``{unit name: BaseUnit exponents and factor, offset}`` from the SSD's ``ssd:Units``
+    #: (``{"m": 1, "factor": 0.001, "offset": 0.0}``; exponents not given are 0)
+    units: Mapping = field(default_factory=dict)
 
     def component(self, name: str) -> Component:
         """The component called ``name``; ``KeyError`` naming the known ones otherwise."""
@@ -369,9 +384,8 @@ def _read(path: Path, root: Path, ssd_file: Path, archive: Optional[Path]) -> Sy
 
     inputs = tuple(c.get("name") for c in system_el.iterfind("ssd:Connectors/ssd:Connector", _NS)
                    if c.get("kind") == "input")
-    connections = tuple(Connection(c.get("startElement"), c.get("startConnector"),
-                                   c.get("endElement"), c.get("endConnector"))
-                        for c in system_el.iterfind("ssd:Connections/ssd:Connection", _NS))
+    connections = tuple(_connection(c) for c in
+                        system_el.iterfind("ssd:Connections/ssd:Connection", _NS))
 
     parameter_sets: Dict[str, ParameterSet] = {}
     origin: Dict[str, str] = {}
@@ -451,7 +465,50 @@ def _read(path: Path, root: Path, ssd_file: Path, archive: Optional[Path]) -> Sy
         name=system_el.get("name"), root=root.absolute(), components=tuple(components),
         connections=connections, inputs=inputs, parameter_sets=parameter_sets,
         default_parameter_set=default, ssd_connectors=_declared_connectors(ssd_root),
-        source=path)
+        source=path, connector_units=_connector_units(ssd_root), units=_ssd_units(ssd_root))
+
+
+def _connection(element) -> Connection:
+    """An ``ssd:Connection`` with its ``ssc:LinearTransformation``, if any (the other
+    transformations are refused by `_unsupported`)."""
+    factor, offset = 1.0, 0.0
+    linear = element.find("ssc:LinearTransformation", _NS)
+    if linear is not None:
+        factor = float(linear.get("factor", "1.0"))
+        offset = float(linear.get("offset", "0.0"))
+    return Connection(element.get("startElement"), element.get("startConnector"),
+                      element.get("endElement"), element.get("endConnector"), factor, offset,
+                      element.get("suppressUnitConversion", "false").strip() in ("true", "1"))
+
+
+_BASE_UNIT_EXPONENTS = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
+
+
+def _ssd_units(ssd_root) -> Dict[str, dict]:
+    """``ssd:Units``: ``{name: {"kg": 0, ..., "factor": 1.0, "offset": 0.0}}``."""
+    out = {}
+    for unit in ssd_root.iterfind("ssd:Units/ssc:Unit", _NS):
+        base = unit.find("ssc:BaseUnit", _NS)
+        attrs = {} if base is None else base.attrib
+        out[unit.get("name")] = {**{e: int(attrs.get(e, 0)) for e in _BASE_UNIT_EXPONENTS},
+                                 "factor": float(attrs.get("factor", 1.0)),
+                                 "offset": float(attrs.get("offset", 0.0))}
+    return out
+
+
+def _connector_units(ssd_root) -> Dict[Optional[str], Dict[str, str]]:
+    def units(element):
+        out = {}
+        for c in element.iterfind("ssd:Connectors/ssd:Connector", _NS):
+            real = c.find("ssc:Real", _NS)
+            if real is not None and real.get("unit"):
+                out[c.get("name")] = real.get("unit")
+        return out
+    system = ssd_root.find("ssd:System", _NS)
+    declared = {None: units(system)}
+    for child in system.iterfind("ssd:Elements/ssd:Component", _NS):
+        declared[child.get("name")] = units(child)
+    return declared
 
 
 @dataclass(frozen=True)
@@ -516,10 +573,12 @@ def _unsupported(ssd_root, label: str) -> List[Problem]:
                                                          f"{c.get('kind')!r} is not supported "
                                                          "(only 'input')"))
     for c in system.iterfind("ssd:Connections/ssd:Connection", _NS):
-        if len(c):
-            if any(child.tag.split("}")[1] != "Annotations" for child in c):
+        for child in c:
+            tag = child.tag.split("}")[1] if isinstance(child.tag, str) else ""
+            if tag not in ("Annotations", "LinearTransformation", ""):
                 problems.append(Problem(c.get("endElement"), c.get("endConnector"),
-                                        "connections with a transformation are not supported"))
+                                        f"connection transformation {tag} is not supported "
+                                        "(only ssc:LinearTransformation, on Real connections)"))
     bindings = system.findall("ssd:ParameterBindings/ssd:ParameterBinding", _NS)
     if len(bindings) > 1:
         problems.append(Problem(None, None, f"{label}: {len(bindings)} system-level "
@@ -642,19 +701,18 @@ def _value(type_: str, text: str) -> Value:
 
 # --------------------------------------------------------------------------- checking
 
-def check_system(system: System, *, allow_unconnected: Iterable = (),
+def check_system(system: System, *,
                  model_descriptions: Optional[dict] = None) -> List[Problem]:
     """Every problem of ``system`` against its FMUs' model descriptions, at once.
 
     Reads each FMU's ``modelDescription.xml`` with ``fmpy.read_model_description``; no
-    binary is loaded. An empty list means the system can be instantiated.
+    binary is loaded. An empty list means the system can be instantiated. An FMU input
+    that no connection drives is no problem: it keeps its start value (FMI 2.0, SSP 1.0;
+    `cosim.connections.unconnected_inputs` lists them).
 
     Parameters
     ----------
     system : System
-    allow_unconnected : iterable of str or (str, str)
-        FMU inputs that may stay unconnected (``"component.variable"`` or a pair); every
-        other input must be driven by exactly one connection.
     model_descriptions : dict, optional
         ``{FMU path: fmpy ModelDescription}``, filled with what is read here (and used where
         already there), so that a caller reads each model description once.
@@ -664,8 +722,10 @@ def check_system(system: System, *, allow_unconnected: Iterable = (),
     list of Problem
         Missing or unreadable FMU files; components named twice; connections with an
         unknown component, system connector or variable (with a suggestion when one is
-        close), a wrong causality, differing types; inputs connected twice or not at all;
-        system inputs that drive nothing; SSD connectors that disagree with the FMU;
+        close), a wrong causality, differing types, a LinearTransformation on a connection
+        that is not Real; inputs connected twice; system inputs that drive nothing; SSD
+        connectors that disagree with the FMU; connectors of different units that cannot
+        be converted (`connection_maps`);
         parameter sets naming an unknown component or variable, a variable that is not a
         parameter, or a value of the wrong type or out of range.
     """
@@ -673,8 +733,6 @@ def check_system(system: System, *, allow_unconnected: Iterable = (),
 
     problems: List[Problem] = []
     root = Path(system.root)
-    allowed = {tuple(a.split(".", 1)) if isinstance(a, str) else tuple(a)
-               for a in allow_unconnected}
 
     # -- components and their model descriptions
     # component -> {variable name: fmpy ScalarVariable}; None: FMU missing or unreadable
@@ -778,21 +836,17 @@ def check_system(system: System, *, allow_unconnected: Iterable = (),
             problems.append(Problem(conn.end_element, conn.end_connector,
                                     f"Variable types differ: {conn.start} is {start_type}, "
                                     f"{conn.end} is {end_type} {where}"))
+        elif (conn.factor, conn.offset) != (1.0, 0.0) and "Real" not in (start_type, end_type) \
+                and (start_type or end_type) is not None:
+            problems.append(Problem(conn.end_element, conn.end_connector,
+                                    f"a LinearTransformation applies to Real connections; "
+                                    f"this one is {start_type or end_type} {where}"))
 
     for (element, connector), conns in driven.items():
         if len(conns) > 1:
             problems.append(Problem(element, connector, f"input connected {len(conns)} times, "
                                     f"from {', '.join(c.start for c in conns)}; an input takes "
                                     "exactly one connection"))
-    for comp in system.components:
-        table = variables.get(comp.name)
-        if not table:
-            continue
-        for var in table.values():
-            key = (comp.name, var.name)
-            if var.causality == "input" and key not in driven and key not in allowed:
-                problems.append(Problem(comp.name, var.name, "input is not connected (every "
-                                        "input must be driven by a connection)"))
     for name in system.inputs:
         if name not in used_inputs:
             problems.append(Problem(None, name, "system input connector drives nothing"))
@@ -825,6 +879,13 @@ def check_system(system: System, *, allow_unconnected: Iterable = (),
                         problems.append(Problem(el, cn, f"connected but not declared among the "
                                                 f"SSD connectors of {el!r} (in connection "
                                                 f"{conn})"))
+
+    # -- units: a conversion for every connection between connectors of different units
+    if not problems:  # once the connections are otherwise sound
+        from cosim.connections import connection_maps, unit_definitions
+        definitions = {c.name: unit_definitions(read_cache[Path(c.fmu)])
+                       for c in system.components}
+        problems += connection_maps(system, variables, definitions)[1]
 
     # -- parameter sets
     if (system.default_parameter_set is not None

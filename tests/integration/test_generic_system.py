@@ -160,12 +160,21 @@ def test_overrides_and_the_fmus_own_defaults(ssp):
 
 @pytest.mark.fmu
 @pytest.mark.native
-def test_a_dangling_input_is_named_before_any_fmu_loads(fmus, tmp_path):
+def test_an_unconnected_input_keeps_its_start_value_and_is_listed(fmus, tmp_path):
+    # FMI 2.0 and SSP 1.0 let an input stay unconnected: it keeps its start value (u = 0 in
+    # Integrator.xml), so dy/dt = 0 and y stays at y0 while the ramp runs on
     from cosim.master import simulate
-    from cosim.system import SystemDescriptionError
-    bad = write_ssp(tmp_path / "dangling.ssp", *fmus, connections="")
-    with pytest.raises(SystemDescriptionError, match=r"integrator\.u"):
-        simulate(bad, duration=0.1, step=0.01)
+    free = write_ssp(tmp_path / "dangling.ssp", *fmus, connections="")
+    result = simulate(free, duration=0.1, step=0.01, scenario="slope", out_dir=tmp_path / "o")
+    data = result.data()
+    assert result.status == "ok"
+    assert np.all(data["integrator.y"] == Y0)
+    np.testing.assert_allclose(data["ramp.u"], U0 + R * data["time"], rtol=0, atol=1e-9)
+    assert result.settings.unconnected_inputs == {"integrator.u": 0.0}
+    summary = json.loads((tmp_path / "o" / "summary.json").read_text())
+    assert summary["settings"]["unconnected_inputs"] == {"integrator.u": 0.0}
+    assert summary["settings"]["values_set"] == {"ramp.u0": U0, "ramp.r": R,
+                                                 "integrator.y0": Y0}
 
 
 @pytest.mark.fmu

@@ -211,27 +211,37 @@ def _core_arguments(**changes):
     """A one-route plan for _mrsc_stepcore.run whose pointers are not called (n = 0) unless
     a test asks for steps; every array as run_steps builds it."""
     z = np.zeros
-    args = dict(ptrs=np.ones((1, 4), dtype=np.uint64),
-                meta=np.array([[1, 0, 1, 0, 0, 0, 0, 0]], dtype=np.int64),
+    args = dict(ptrs=np.ones((1, 10), dtype=np.uint64),
+                meta=np.array([[1, 0, 1, 0, 0, 0, 0, 0] + [0] * 9], dtype=np.int64),
                 in_idx=np.array([0], dtype=np.int64), in_vr=z(1, np.uint32),
                 out_idx=np.array([1], dtype=np.int64), out_vr=z(1, np.uint32),
                 ext_pos=z(0, np.int64), prev=z(0), in_work=z(2), out_work=z(2), values=z(2),
                 algorithm=0, t0=0.0, h=0.001, k0=0, n=0, sys_slots=z(0, np.int64),
-                sys_rows=z(0), rec=z(0), fmi_ns=z(1, np.int64), timed=False)
+                sys_rows=z(0), rec=z(0), fmi_ns=z(1, np.int64), timed=False,
+                in_factor=np.ones(1), in_offset=z(1), int_work=z(2, np.int32),
+                str_idx=z(0, np.int64), str_vr=z(0, np.uint32), str_work=z(1, np.uint64),
+                strings=[])
     args.update(changes)
     return list(args.values())
 
 
 @pytest.mark.parametrize("changes, message", [
     (dict(in_idx=np.array([7], dtype=np.int64)), "route 0 has an index outside its arrays"),
-    (dict(meta=np.array([[3, 0, 1, 0, 0, 0, 0, 0]], dtype=np.int64)),
+    (dict(meta=np.array([[3, 0, 1, 0, 0, 0, 0, 0] + [0] * 9], dtype=np.int64)),
      "route 0 has an index outside its arrays"),
+    # an Integer count above the inputs, a String index outside the list of strings
+    (dict(meta=np.array([[1, 0, 1, 0, 0, 0, 0, 0, 2] + [0] * 8], dtype=np.int64)),
+     "route 0 has an index outside its arrays"),
+    (dict(meta=np.array([[1, 0, 1, 0, 0, 0, 0, 0, 0, 0, 0, 0, 1, 0, 0, 0, 0]],
+                        dtype=np.int64), str_idx=np.array([3], dtype=np.int64),
+          str_vr=np.zeros(1, np.uint32)), "route 0 has an index outside its arrays"),
+    (dict(in_factor=np.ones(0)), "route 0 has an index outside its arrays"),
     (dict(h=0.0), r"h must be > 0 \(was 0.0\)"),
     (dict(h=-0.001), r"h must be > 0 \(was -0.001\)"),
     (dict(h=float("nan")), r"h must be > 0 \(was nan\)"),
     (dict(algorithm=2), r"algorithm 0 or 1 \(was 2\)"),
     (dict(n=2, rec=np.zeros(3)), "rec must hold at least 4 items"),
-    (dict(ptrs=np.zeros((1, 4), dtype=np.uint64)), "route 0 has a null function"),
+    (dict(ptrs=np.zeros((1, 10), dtype=np.uint64)), "route 0 has a null function"),
     (dict(sys_slots=np.array([9], dtype=np.int64)), "system input slot 9 is outside the 2"),
 ])
 def test_the_compiled_loop_refuses_a_bad_plan_by_name(changes, message):

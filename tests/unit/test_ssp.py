@@ -347,11 +347,11 @@ def test_open_system_checks_and_reports_every_problem_at_once(system_dir):
         with open_system(system_dir):
             pass
     lines = str(info.value).splitlines()
-    assert lines[0] == f"{system_dir}: 4 problems in the system description:"
+    assert lines[0] == f"{system_dir}: 2 problems in the system description:"
     assert [str(p) for p in info.value.problems] == [line.strip() for line in lines[1:]]
+    # (the inputs the two connections no longer drive keep their start values: no problem)
     assert {(p.element, p.connector) for p in info.value.problems} == {
-        ("damper_FL", "defl_rat"), ("vehicle", "F_damper_RX"),
-        ("damper_FL", "defl_rate"), ("vehicle", "F_damper_RR")}
+        ("damper_FL", "defl_rat"), ("vehicle", "F_damper_RX")}
 
 
 # --------------------------------------------------------------------------- checking
@@ -381,9 +381,7 @@ def test_an_unknown_variable_is_named_with_a_suggestion(system_dir):
          connection("vehicle", "defl_rate_FL", "damper_FL", "defl_rat"))
     assert problems_of(system_dir) == [
         "damper_FL.defl_rat: unknown variable in resources/MRDamper.fmu (in connection "
-        "vehicle.defl_rate_FL -> damper_FL.defl_rat); did you mean 'defl_rate'?",
-        "damper_FL.defl_rate: input is not connected (every input must be driven by a "
-        "connection)"]
+        "vehicle.defl_rate_FL -> damper_FL.defl_rat); did you mean 'defl_rate'?"]
 
 
 def test_an_unknown_component_is_named_with_a_suggestion(system_dir):
@@ -394,7 +392,7 @@ def test_an_unknown_component_is_named_with_a_suggestion(system_dir):
         "dampr_FL.defl: unknown component 'dampr_FL' (in connection vehicle.defl_FL -> "
         "dampr_FL.defl); did you mean 'damper_FL'? (components: vehicle, damper_FL, "
         "damper_FR, damper_RL, damper_RR, controller)")
-    assert "damper_FL.defl: input is not connected" in got[1]
+    assert len(got) == 1
 
 
 def test_a_connection_to_an_output_is_refused_in_libcosims_words(system_dir):
@@ -453,19 +451,23 @@ def test_an_input_connected_twice_is_named(system_dir):
         "input takes exactly one connection"]
 
 
-def test_an_unconnected_input_is_named_unless_allowed(system_dir):
+def test_an_unconnected_input_is_no_problem_and_is_listed_with_its_start(system_dir):
+    # FMI 2.0 and SSP 1.0 let an input keep its start value
+    from cosim.connections import unconnected_inputs
+    from fmpy import read_model_description
     edit(system_dir, connection("controller", "I_cmd_RL", "damper_RL", "I_cmd"), "")
-    assert problems_of(system_dir) == [
-        "damper_RL.I_cmd: input is not connected (every input must be driven by a connection)"]
-    assert problems_of(system_dir, allow_unconnected=["damper_RL.I_cmd"]) == []
-    assert problems_of(system_dir, allow_unconnected=[("damper_RL", "I_cmd")]) == []
+    assert problems_of(system_dir) == []
+    with open_system(system_dir) as system:
+        variables = {c.name: {v.name: v for v in read_model_description(str(c.fmu))
+                              .modelVariables} for c in system.components}
+        free = unconnected_inputs(system, variables)
+    assert [(c, v) for c, v, _ in free] == [("damper_RL", "I_cmd")]
+    assert free[0][2] == float(variables["damper_RL"]["I_cmd"].start)
 
 
 def test_a_system_input_that_drives_nothing_is_named(system_dir):
     edit(system_dir, connection(None, "road_RR", "vehicle", "road_RR"), "")
-    assert problems_of(system_dir) == [
-        "vehicle.road_RR: input is not connected (every input must be driven by a connection)",
-        "road_RR: system input connector drives nothing"]
+    assert problems_of(system_dir) == ["road_RR: system input connector drives nothing"]
 
 
 def test_a_connection_from_an_unknown_system_connector_is_named(system_dir):
