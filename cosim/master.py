@@ -842,7 +842,8 @@ class Execution:
         for obs in observers:
             if hasattr(obs, "metrics"):
                 metrics.update(obs.metrics())
-        result = RunResult(settings=settings, metrics=metrics, n_steps=n_steps,
+        done = n_steps if ended_by is None else round((reached - t0) / step)
+        result = RunResult(settings=settings, metrics=metrics, n_steps=done,
                            wall_time_s=ended - called, timing=timing, status=status,
                            error=error, time_reached=reached, csv_path=csv_path,
                            loop=loop or getattr(failure, "loop", None),

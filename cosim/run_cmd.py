@@ -21,7 +21,10 @@ def add_parser(sub) -> None:
                    help="SSP file (default: fmus/FullVehicle.ssp)")
     p.add_argument("--scenario", default=None,
                    help="parameter set of the SSP; the car's: passive, skyhook, combined, "
-                        "groundhook, hybrid (default: combined for the car, none otherwise)")
+                        "groundhook, hybrid; 'none' applies no set (default: combined for "
+                        "the car; for any other system the SSD's default binding, its "
+                        "system-level ParameterBinding or else its components' inline "
+                        "bindings, as libcosim applies them)")
     p.add_argument("--input", metavar="CSV",
                    help="a system that is not the car: a CSV (time first, one column per "
                         "system input) that feeds the system's own inputs, linearly "
@@ -138,6 +141,13 @@ def _cmd_run(args) -> int:
         return exit_code(exc) if isinstance(exc, Interrupted) else 1
     is_car = kind.get("car", False)
     scenario = result.settings.scenario
+    free = result.settings.unconnected_inputs
+    if free:
+        print("mr-cosim run: info: inputs that no connection drives keep their start values: "
+              + ", ".join(f"{k} = {v!r}" for k, v in free.items()), file=sys.stderr)
+    if result.status == "terminated":
+        print(f"mr-cosim run: {result.ended_by['message']}; the run ends there, everything "
+              "recorded up to it is kept", file=sys.stderr)
     drawn = is_car and not args.no_plot
     if drawn:
         from cosim.plots import plot_run
@@ -154,7 +164,9 @@ def _cmd_run(args) -> int:
         print(json.dumps(result.summary(), allow_nan=False))
     else:
         m = result.metrics
-        print(f"{scenario or 'run'}: {result.n_steps} steps in {result.wall_time_s:.2f} s "
+        ended = f" (ended at t={result.time_reached:.6g} s)" \
+            if result.status == "terminated" else ""
+        print(f"{scenario or 'run'}{ended}: {result.n_steps} steps in {result.wall_time_s:.2f} s "
               f"({args.duration / result.wall_time_s:.1f} x real time, loop in "
               f"{'C' if result.loop == 'c' else 'Python'})")
         for key in ("body_acc_rms", "pitch_acc_rms", "roll_acc_rms", "body_acc_peak",

@@ -118,23 +118,27 @@ _IDEAL = (
         "extension") for c in CORNERS
 )
 INPUTS = _MEASURED + _IDEAL
+# Every output is held between samples (see the top): variability "discrete", so that a
+# master never extrapolates it (FMI 2.0 2.2.7: a discrete variable changes only at events,
+# here at the sample instants).
 OUTPUTS = tuple(
-    Var(f"I_cmd_{c}", "output", "A", f"Commanded coil current of the {c} damper", depends=())
+    Var(f"I_cmd_{c}", "output", "A", f"Commanded coil current of the {c} damper", depends=(),
+        variability="discrete")
     for c in CORNERS
 ) + tuple(
     Var(f"I_vertical_{c}", "output", "A", f"Vertical controller's current for {c} "
-        "(skyhook, groundhook or hybrid)", depends=()) for c in CORNERS
+        "(skyhook, groundhook or hybrid)", depends=(), variability="discrete") for c in CORNERS
 ) + tuple(
     Var(f"I_attitude_{c}", "output", "A", f"Attitude controller's current for {c}, eq. (13)",
-        depends=()) for c in CORNERS
+        depends=(), variability="discrete") for c in CORNERS
 ) + (
     Var("theta_used", "output", "rad", "Pitch angle the controller used (estimated or ideal)",
-        depends=()),
+        depends=(), variability="discrete"),
     Var("phi_used", "output", "rad", "Roll angle the controller used (estimated or ideal)",
-        depends=()),
+        depends=(), variability="discrete"),
 ) + tuple(
     Var(f"defl_rate_used_{c}", "output", "m/s", f"{c} deflection rate the controller used",
-        depends=()) for c in CORNERS
+        depends=(), variability="discrete") for c in CORNERS
 )
 INPUT_NAMES = tuple(v.name for v in INPUTS)
 OUTPUT_NAMES = tuple(v.name for v in OUTPUTS)

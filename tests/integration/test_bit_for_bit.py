@@ -27,9 +27,15 @@ LOOPS = ("c", "python")
 
 
 def environment() -> dict:
+    """What decides the last bits: the versions, the machine and the BLAS kernel that
+    OpenBLAS picked for this processor (the vehicle's matrices are formed with it; two x86_64
+    machines with other kernels differ in the last bits, threadpoolctl tells which)."""
     import scipy
+    from threadpoolctl import threadpool_info
+    blas = sorted(f"{i.get('internal_api')} {i.get('version')} {i.get('architecture')}"
+                  for i in threadpool_info() if i.get("user_api") == "blas")
     return {"python": platform.python_version(), "numpy": np.__version__,
-            "scipy": scipy.__version__, "machine": platform.machine()}
+            "scipy": scipy.__version__, "machine": platform.machine(), "blas": blas}
 
 
 def fingerprint(system, scenario, algorithm, core) -> dict:
@@ -75,5 +81,6 @@ if __name__ == "__main__":  # regenerate: python tests/integration/test_bit_for_
     import sys
     runs = {f"{s}/{a}/{c}": fingerprint(sys.argv[1], s, a, c)
             for s in SCENARIOS for a in ALGORITHMS for c in LOOPS}
-    print(json.dumps({"made_by": "tests/integration/test_bit_for_bit.py", "environment":
+    print(json.dumps({"made_by": sys.argv[2] if len(sys.argv) > 2 else
+                      "tests/integration/test_bit_for_bit.py", "environment":
                       environment(), "runs": runs}, indent=1, sort_keys=True))
