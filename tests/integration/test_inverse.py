@@ -1,5 +1,5 @@
 """The committed inverse study (docs/inverse_study.json) is what its command gives now: a few
-of its points re-run on one seed through the study's own function, bit for bit, and the
+of its points re-run on one seed through the study's own function, to 1e-9, and the
 summary of those points is what their runs give."""
 import json
 from pathlib import Path
@@ -31,7 +31,10 @@ def test_the_committed_study_holds_what_its_points_give_now(native_fmus):
         for controller, runs in check["runs"].items():
             assert set(runs["1"]) == set(inverse.study_metrics(cfg))
             now = {k: got[point, controller, 1][k] for k in runs["1"]}
-            assert now == runs["1"], (point, controller)  # bit for bit
+            # to 1e-9, not bit for bit: the native vehicle's matrices are formed with numpy
+            # at build time, and two machines whose OpenBLAS picks another kernel differ in
+            # the last bits (1e-14 relative seen); a changed result moves far more
+            assert now == pytest.approx(runs["1"], rel=1e-9, abs=0), (point, controller)
 
 
 def test_the_summary_of_the_checked_points_is_what_their_runs_give():
