@@ -24,7 +24,10 @@
  * - any number of instances in one process: no global mutable data.
  *
  * Functions are exported without a prefix, as a binary FMU's must be. To link several
- * source-code FMUs statically, define FMI2_FUNCTION_PREFIX (for example MRDamper_).
+ * source-code FMUs statically into one program, compile each with FMI2_FUNCTION_PREFIX
+ * defined as its model identifier and an underscore (-DFMI2_FUNCTION_PREFIX=MRDamper_,
+ * FMI 2.0.4 section 2.3): then every fmi2 function is MRDamper_fmi2..., nothing is
+ * exported, and the few other external symbols (mr_model.h) carry the prefix too.
  *
  * C99; libc and libm only.
  */

@@ -23,6 +23,27 @@
 
 #include <stddef.h>
 
+/* Linked with other source-code FMUs (FMI 2.0.4, 2.3: every fmi2 function is prefixed with
+ * FMI2_FUNCTION_PREFIX, for example MRDamper_), the functions and data below are prefixed
+ * too, so that two models linked into one program do not collide: every external symbol
+ * of a model compiled with the prefix starts with it. */
+#if defined(FMI2_FUNCTION_PREFIX)
+#define MR_PASTE_(a, b) a##b
+#define MR_PASTE(a, b) MR_PASTE_(a, b)
+#define MR_PREFIXED(name) MR_PASTE(FMI2_FUNCTION_PREFIX, name)
+#define mr_model_state_size MR_PREFIXED(mr_model_state_size)
+#define mr_model_instantiate MR_PREFIXED(mr_model_instantiate)
+#define mr_model_free MR_PREFIXED(mr_model_free)
+#define mr_model_reset MR_PREFIXED(mr_model_reset)
+#define mr_model_exit_initialization MR_PREFIXED(mr_model_exit_initialization)
+#define mr_model_do_step MR_PREFIXED(mr_model_do_step)
+#define mr_model_outputs MR_PREFIXED(mr_model_outputs)
+#define mr_log MR_PREFIXED(mr_log)
+#define mr_repr MR_PREFIXED(mr_repr)
+#define mr_alloc MR_PREFIXED(mr_alloc)
+#define mr_free MR_PREFIXED(mr_free)
+#endif
+
 typedef enum { MR_OK = 0, MR_WARNING = 1, MR_DISCARD = 2, MR_ERROR = 3 } mr_status;
 typedef enum { MR_REAL = 0, MR_INTEGER = 1, MR_BOOLEAN = 2 } mr_type;
 typedef enum { MR_PARAMETER = 0, MR_INPUT = 1, MR_OUTPUT = 2, MR_LOCAL = 3 } mr_causality;
