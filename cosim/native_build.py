@@ -18,7 +18,14 @@ and nothing else changed: the GUID, the generation tool, ``needsExecutionTool="f
 memory management, ``<SourceFiles>`` and the log categories. ``sources/`` in the archive
 holds every file needed to compile the FMU elsewhere (see `SOURCE_FILES`).
 
-Without a C compiler nothing is built and `build_native_all` says so.
+Where a mingw-w64 cross compiler is found (``x86_64-w64-mingw32-gcc`` on the PATH, or the
+one ``$CC_WIN64`` names), each twin also carries ``binaries/win64/<modelIdentifier>.dll``,
+built from the same ``sources/`` (`WIN64_FLAGS`): it imports Windows system DLLs only
+(KERNEL32.dll, msvcrt.dll; libgcc is linked statically) and exports exactly the fmi2
+functions (the headers' ``__declspec(dllexport)``: ld then exports nothing else).
+
+Without a C compiler nothing is built and `build_native_all` says so; without the cross
+compiler it says so once and builds linux64 alone.
 """
 from __future__ import annotations
 
@@ -49,6 +56,15 @@ NATIVE_DIR = "native"
 #: C arithmetic rounds as the Python twin's does.
 CFLAGS = ("-std=c99", "-O2", "-fPIC", "-fvisibility=hidden", "-ffp-contract=off",
           "-Wall", "-Wextra", "-pedantic", "-Werror")
+#: The win64 cross compiler looked for on the PATH (Debian's gcc-mingw-w64-x86-64), unless
+#: ``$CC_WIN64`` names one.
+WIN64_COMPILER = "x86_64-w64-mingw32-gcc"
+#: Flags of the win64 DLL: `CFLAGS` without what means nothing for a PE DLL (position
+#: independence, ELF visibility), libgcc linked statically (no libgcc_s DLL to ship), and
+#: no symbol table (-s: a quarter of the size) and reproducible bytes (no time stamp, no
+#: image base hashed from the output path).
+WIN64_FLAGS = tuple(f for f in CFLAGS if f not in ("-fPIC", "-fvisibility=hidden")) + (
+    "-static-libgcc", "-s", "-Wl,--no-insert-timestamp", "-Wl,--disable-auto-image-base")
 #: The shared glue's files, copied into every FMU's sources/.
 GLUE_FILES = ("fmi2_glue.c", "mr_model.h", "fmi2Functions.h", "fmi2FunctionTypes.h",
               "fmi2TypesPlatform.h")
@@ -250,6 +266,17 @@ def find_compiler() -> Optional[str]:
     return None
 
 
+def find_win64_compiler() -> Optional[str]:
+    """The mingw-w64 cross compiler: ``$CC_WIN64``, else `WIN64_COMPILER` on the PATH; None
+    if there is none (or this machine builds win64 binaries natively)."""
+    if platform_folder()[0] == "win64":
+        return None
+    cc = os.environ.get("CC_WIN64")
+    if cc:
+        return shutil.which(cc) or (cc if Path(cc).is_file() else None)
+    return shutil.which(WIN64_COMPILER)
+
+
 def platform_folder() -> tuple:
     """``(binaries/<platform> folder, shared-library suffix)`` of this machine (FMI 2.0.4,
     2.1.1: linux64, darwin64, win64)."""
@@ -298,8 +325,10 @@ def _data_files(spec: NativeSpec, python_fmu: Path) -> dict:
         return {ROAD_TABLE: z.read(f"resources/{ROAD_TABLE}")}
 
 
-def native_hash(spec: NativeSpec, python_xml: bytes, data_files: dict, compiler: str) -> str:
-    """Hash of everything the twin is built from. The Python twin's model description
+def native_hash(spec: NativeSpec, python_xml: bytes, data_files: dict, compiler: str,
+                win64_compiler: Optional[str] = None) -> str:
+    """Hash of everything the twin is built from, the compilers included (a cross compiler
+    that appears or goes away makes the twin stale). The Python twin's model description
     enters without its generationDateAndTime (a rebuild of the Python FMU from the same
     sources does not make the twin stale)."""
     h = hashlib.sha256()
@@ -310,21 +339,23 @@ def native_hash(spec: NativeSpec, python_xml: bytes, data_files: dict, compiler:
     h.update(Path(__file__).read_bytes())
     h.update(repr((spec.model_source, CFLAGS, compiler, spec.bounds() if spec.bounds else None))
              .encode())
+    if win64_compiler is not None:
+        h.update(repr(("win64", WIN64_FLAGS, win64_compiler)).encode())
     for name in sorted(data_files):
         h.update(b"\0data\0" + name.encode() + hashlib.sha256(data_files[name]).digest())
     return h.hexdigest()
 
 
 def build_native_fmu(spec: NativeSpec, python_fmu: Path, out_dir: Path, compiler: str,
-                     force: bool = False) -> tuple:
-    """Build the native twin of ``python_fmu`` into ``out_dir``; ``(path, built)`` as
-    `cosim.build.build_fmu`."""
+                     force: bool = False, win64_compiler: Optional[str] = None) -> tuple:
+    """Build the native twin of ``python_fmu`` into ``out_dir``, with a win64 DLL too if
+    ``win64_compiler`` is given; ``(path, built)`` as `cosim.build.build_fmu`."""
     python_fmu, out_dir = Path(python_fmu), Path(out_dir)
     target = out_dir / spec.file_name
     with zipfile.ZipFile(python_fmu) as z:
         python_xml = z.read("modelDescription.xml")
     data_files = _data_files(spec, python_fmu)
-    digest = native_hash(spec, python_xml, data_files, compiler)
+    digest = native_hash(spec, python_xml, data_files, compiler, win64_compiler)
     if not force and target.exists() and _built_hash(target) == digest:
         return target, False
     guid = "{%s}" % uuid.uuid5(uuid.NAMESPACE_URL,
@@ -342,12 +373,19 @@ def build_native_fmu(spec: NativeSpec, python_fmu: Path, out_dir: Path, compiler
         library = stage / f"{spec.model_identifier}{suffix}"
         compile_shared_library(compiler, src, library,
                                flags=tuple(f for f in CFLAGS if f != "-Werror"))
+        binaries = [(f"binaries/{folder}/{library.name}", library.read_bytes())]
         info = {"source_hash": digest, "project_version": _project_version(),
                 "fmu": spec.model_identifier, "twin": f"../{spec.file_name}",
                 "compiler": Path(compiler).name, "cflags": list(CFLAGS)}
+        if win64_compiler is not None:
+            dll = stage / "win64" / f"{spec.model_identifier}.dll"
+            dll.parent.mkdir()
+            compile_shared_library(win64_compiler, src, dll, flags=WIN64_FLAGS)
+            binaries.append((f"binaries/win64/{dll.name}", dll.read_bytes()))
+            info.update(compiler_win64=Path(win64_compiler).name, cflags_win64=list(WIN64_FLAGS))
         entries = [("modelDescription.xml",
                     native_model_description(python_xml, guid, sorted(sources)))]
-        entries += [(f"binaries/{folder}/{library.name}", library.read_bytes())]
+        entries += binaries
         entries += [(f"sources/{name}", data) for name, data in sorted(sources.items())]
         entries += [(f"resources/{name}", data) for name, data in sorted(data_files.items())]
         entries += [(BUILD_INFO, json.dumps(info, indent=2).encode())]
@@ -370,17 +408,26 @@ def build_native_all(fmu_dir: Path, force: bool = False, log=print) -> list:
     """Build the native twins of the FMUs in ``fmu_dir`` (which `cosim.build` must have
     built, RoadPlayback.fmu included) into ``fmu_dir/native``, and the native systems
     ``FullVehicleNative.ssp`` and ``FullVehicleRoadNative.ssp`` into ``fmu_dir``; says what
-    it built. Without a C compiler it says so and builds nothing."""
+    it built. Without a C compiler it says so and builds nothing; without a win64 cross
+    compiler (`find_win64_compiler`) it says so once and builds the twins for this
+    platform alone."""
     from cosim.ssp import build_native_system_ssps
     compiler = find_compiler()
     if compiler is None:
         log("no C compiler (set CC, or install gcc or clang): the native twins in "
             f"{native_dir(fmu_dir)} are not built; the Python FMUs are")
         return []
+    win64 = find_win64_compiler()
+    if win64 is None and platform_folder()[0] != "win64":
+        named = os.environ.get("CC_WIN64")
+        what = (f"CC_WIN64={named} is neither on the PATH nor a file" if named else
+                f"no mingw-w64 cross compiler ({WIN64_COMPILER} on the PATH, or set CC_WIN64)")
+        log(f"{what}: the native twins carry {platform_folder()[0]} binaries only, no win64 "
+            "DLL")
     results = []
     for spec in NATIVE_FMUS + (NATIVE_ROAD,):
         path, built = build_native_fmu(spec, Path(fmu_dir) / spec.file_name,
-                                       native_dir(fmu_dir), compiler, force)
+                                       native_dir(fmu_dir), compiler, force, win64)
         log(f"{'built     ' if built else 'up to date'} {path}")
         results.append((path, built))
     for path, written in build_native_system_ssps(fmu_dir):
@@ -390,6 +437,7 @@ def build_native_all(fmu_dir: Path, force: bool = False, log=print) -> list:
 
 
 __all__ = ["NATIVE_DIR", "NATIVE_FMUS", "NATIVE_ROAD", "NativeSpec", "CFLAGS", "GLUE_FILES",
+           "WIN64_COMPILER", "WIN64_FLAGS", "find_win64_compiler",
            "variables_header", "native_model_description", "find_compiler",
            "platform_folder", "compile_shared_library", "CompileError", "build_native_fmu",
            "build_native_all", "native_dir"]
