@@ -7,7 +7,9 @@
  * What it does, to the FMI 2.0.4 standard (section numbers of that document):
  * - the calling sequence of co-simulation (4.2.4): every function checks the state the
  *   instance is in; a call the standard does not allow there returns fmi2Error and logs
- *   why. A refused call changes nothing, so the instance stays usable;
+ *   why, but fmi2DoStep, which returns fmi2Discard (the step is not taken; see
+ *   fmi2DoStep), as the Python twins' fmi2DoStep does. A refused call changes nothing,
+ *   so the instance stays usable;
  * - value storage and checks: an unknown value reference, a variable of another type, a
  *   value that is not finite or lies outside the declared min/max, an output set, a fixed
  *   parameter set after initialisation: fmi2Error with a message that names the variable,
@@ -905,6 +907,13 @@ fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReferenc
     return fmi2Error;
 }
 
+/* A step that cannot be taken (outside the stepping state, a step size that is not > 0 and
+ * finite) is refused with fmi2Discard: the state stays at currentCommunicationPoint
+ * (fmi2GetRealStatus(fmi2LastSuccessfulTime) says so), the reason is logged with status
+ * fmi2Error. fmi2Discard is a status FMI 2.0.4 (2.1.3) lists for fmi2DoStep; it is the one
+ * refusal the Python twins can give too (pythonfmu 0.7.0's fmi2DoStep returns fmi2OK, for
+ * do_step returning True, fmi2Discard, for False, or fmi2Fatal, for an exception), so one
+ * wrong call gets one answer from both twins. */
 fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
                       fmi2Real communicationStepSize, fmi2Boolean noSetFMUStatePriorToCurrentPoint) {
     instance *I = (instance *)c;
@@ -916,7 +925,7 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
         log_status(I, fmi2Error, "fmi2DoStep at t=%s s refused: the instance is %s; doStep is "
                    "allowed only after fmi2ExitInitializationMode and before fmi2Terminate",
                    mr_repr(t, currentCommunicationPoint), phase_name(I->m.phase));
-        return fmi2Error;
+        return fmi2Discard;
     }
     if (I->log_on[LOG_CALLS])
         log_status(I, fmi2OK, "fmi2DoStep(currentCommunicationPoint=%s, "
@@ -926,12 +935,12 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
         log_status(I, fmi2Error, "fmi2DoStep: communication step size must be > 0 s and finite "
                    "but was %s (at t=%s s)", mr_repr(h, communicationStepSize),
                    mr_repr(t, currentCommunicationPoint));
-        return fmi2Error;
+        return fmi2Discard;
     }
     if (!isfinite(currentCommunicationPoint)) {
         log_status(I, fmi2Error, "fmi2DoStep: currentCommunicationPoint must be finite but "
                    "was %s", mr_repr(t, currentCommunicationPoint));
-        return fmi2Error;
+        return fmi2Discard;
     }
     I->m.time = currentCommunicationPoint;
     s = mr_model_do_step(&I->m, currentCommunicationPoint, communicationStepSize);

@@ -43,9 +43,10 @@ class Instance:
     def errors(self):
         return [m for status, m in self.messages if status >= 3]
 
-    def close(self):
+    def close(self, terminate=True):
         try:
-            self.slave.terminate()
+            if terminate:
+                self.slave.terminate()
         finally:
             self.slave.freeInstance()
             self._callbacks.close()

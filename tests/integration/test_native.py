@@ -221,7 +221,7 @@ def damper(native_dir):
 
 @needs_cc
 def test_calls_out_of_sequence_are_errors_that_say_why(damper):
-    assert damper.step(0.0, 1e-3) == ERROR  # before initialisation (FMI 2.0.4, 4.2.4)
+    assert damper.step(0.0, 1e-3) == DISCARD  # before initialisation (FMI 2.0.4, 4.2.4)
     assert damper.last() == ("fmi2DoStep at t=0.0 s refused: the instance is instantiated; "
                              "doStep is allowed only after fmi2ExitInitializationMode and "
                              "before fmi2Terminate")
@@ -231,7 +231,7 @@ def test_calls_out_of_sequence_are_errors_that_say_why(damper):
     assert damper.init() == OK
     assert damper.step(0.0, 1e-3) == OK
     assert damper.dll.fmi2Terminate(damper.c) == OK
-    assert damper.step(1e-3, 1e-3) == ERROR  # after terminate
+    assert damper.step(1e-3, 1e-3) == DISCARD  # after terminate
     assert "the instance is terminated" in damper.last()
     assert damper.get_real("F")[0] == OK  # getting values after terminate is allowed
     assert damper.dll.fmi2Reset(damper.c) == OK
@@ -239,10 +239,53 @@ def test_calls_out_of_sequence_are_errors_that_say_why(damper):
 
 
 @needs_cc
+@pytest.mark.parametrize("name", NAMES)
+def test_a_step_that_cannot_be_taken_gets_one_answer_from_both_twins(fmu_dir, native_dir,
+                                                                    name):
+    """fmi2DoStep before initialisation, in initialization mode, after terminate, or with a
+    step size that is not > 0: fmi2Discard from the Python twin (pythonfmu, through our
+    src/fmi_slave_support.py) and from the native twin (src/fmi_native/fmi2_glue.c), the
+    same message logged with status fmi2Error, the state unchanged; FMI 2.0.4, 2.1.3 lists
+    fmi2Discard for fmi2DoStep (a plain pythonfmu FMU answers fmi2OK to all of these)."""
+    from fmu_helpers import Instance
+    answers = {}
+    for twin, folder in (("python", fmu_dir), ("native", native_dir)):
+        inst = Instance(folder / f"{name}.fmu", name=twin)
+        dll, c = inst.slave.dll, inst.slave.component
+        got = []
+        try:
+            got.append(("before initialisation", dll.fmi2DoStep(c, 0.0, 1e-3, 1),
+                        inst.messages[-1]))
+            inst.slave.setupExperiment(startTime=0.0)
+            inst.slave.enterInitializationMode()
+            got.append(("in initialization mode", dll.fmi2DoStep(c, 0.0, 1e-3, 1), None))
+            inst.slave.exitInitializationMode()
+            for h in (0.0, -1e-3, float("nan")):
+                got.append((f"h = {h}", dll.fmi2DoStep(c, 0.0, h, 1), inst.messages[-1]))
+            status = ctypes.c_double()
+            assert dll.fmi2DoStep(c, 0.0, 1e-3, 1) == OK
+            got.append(("a step", OK, None))
+            if twin == "native":  # the refused steps left the time where it was
+                assert dll.fmi2GetRealStatus(c, 2, ctypes.byref(status)) == OK  # 2: LastSuccessfulTime
+                assert status.value == 1e-3
+            inst.slave.terminate()
+            got.append(("after terminate", dll.fmi2DoStep(c, 1e-3, 1e-3, 1), inst.messages[-1]))
+        finally:
+            inst.close(terminate=False)
+        answers[twin] = got
+    assert answers["python"] == answers["native"]
+    assert [status for _, status, _ in answers["native"]] == [DISCARD] * 5 + [OK, DISCARD]
+    _, _, (level, text) = answers["native"][0]
+    assert level == ERROR and text == ("fmi2DoStep at t=0.0 s refused: the instance is "
+                                       "instantiated; doStep is allowed only after "
+                                       "fmi2ExitInitializationMode and before fmi2Terminate")
+
+
+@needs_cc
 def test_bad_values_are_refused_with_the_python_twins_message(damper):
     assert damper.init() == OK
     for h in (0.0, -1e-3, float("nan")):
-        assert damper.step(0.0, h) == ERROR
+        assert damper.step(0.0, h) == DISCARD
         assert damper.last() == (f"fmi2DoStep: communication step size must be > 0 s and "
                                  f"finite but was {h!r} (at t=0.0 s)")
     assert damper.set_real("defl_rate", float("nan")) == ERROR
@@ -411,7 +454,7 @@ def test_debug_logging_categories(damper):
     off = (ctypes.c_char_p * 1)(b"logStatusError")
     assert damper.dll.fmi2SetDebugLogging(damper.c, 0, 1, off) == OK
     n = len(damper.messages)
-    assert damper.step(0.0, -1.0) == ERROR
+    assert damper.step(0.0, -1.0) == DISCARD
     assert len(damper.messages) == n, "logStatusError switched off"
 
 
