@@ -144,6 +144,20 @@ def test_the_build_rebuilds_when_the_cross_compiler_comes_or_goes_and_says_so_on
             if p.suffix == ".fmu"] == [False] * 4
 
 
+@needs_mingw
+def test_the_native_container_carries_each_components_win64_dll(native_fmus, tmp_path):
+    """mr-cosim export-system --native: the container's own library is fmpy's (it ships a
+    win64 one); each component inside is a native twin with its DLL."""
+    from cosim.export import export_system
+    from cosim.ssp import NATIVE_SYSTEM_NAME
+    out = export_system(tmp_path / "Car.fmu", system=native_fmus / f"{NATIVE_SYSTEM_NAME}.ssp",
+                        native=True)
+    names = zipfile.ZipFile(out).namelist()
+    assert "binaries/win64/container_fmu.dll" in names
+    for name in ("VehiclePlant", "MRDamper", "SuspensionController"):
+        assert f"resources/{name}/binaries/win64/{name}.dll" in names
+
+
 # ----------------------------------------------------------------------------- the host
 
 def _compile(compiler, sources, out, *flags):
