@@ -262,12 +262,13 @@ def test_a_step_that_cannot_be_taken_gets_one_answer_from_both_twins(fmu_dir, na
             inst.slave.exitInitializationMode()
             for h in (0.0, -1e-3, float("nan")):
                 got.append((f"h = {h}", dll.fmi2DoStep(c, 0.0, h, 1), inst.messages[-1]))
-            status = ctypes.c_double()
             assert dll.fmi2DoStep(c, 0.0, 1e-3, 1) == OK
             got.append(("a step", OK, None))
             if twin == "native":  # the refused steps left the time where it was
-                assert dll.fmi2GetRealStatus(c, 2, ctypes.byref(status)) == OK  # 2: LastSuccessfulTime
-                assert status.value == 1e-3
+                last = ctypes.c_double()
+                last_successful_time = 2  # fmi2StatusKind
+                assert dll.fmi2GetRealStatus(c, last_successful_time, ctypes.byref(last)) == OK
+                assert last.value == 1e-3
             inst.slave.terminate()
             got.append(("after terminate", dll.fmi2DoStep(c, 1e-3, 1e-3, 1), inst.messages[-1]))
         finally:

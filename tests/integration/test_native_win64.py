@@ -8,6 +8,7 @@
   runs it from the linux64 binaries: the recordings are equal bit for bit, or, where the C
   libraries' math functions differ (native_fixtures/libm_probe.c, compiled for both, says
   which), within 1e-12 of each signal's RMS.
+* The host's run on Linux is our master's Jacobi run (cosim.car.run) bit for bit.
 * Source-code FMUs (FMI 2.0.4, 2.3): the four twins' ``sources/``, each compiled with
   ``-DFMI2_FUNCTION_PREFIX=<id>_``, link into one program with the same host (static
   binding) and give the shared libraries' run bit for bit; their objects define no
@@ -274,6 +275,19 @@ def linux_run(car):
                           env={"PATH": "/usr/bin:/bin"})
     assert proc.returncode == 0, proc.stderr[-3000:]
     return car.result(out)
+
+
+@needs_cc
+def test_the_hosts_run_is_our_masters_jacobi_run(native_fmus, linux_run):
+    """The host's plan mode, against a second implementation of the same exchange: our
+    master (cosim.car.run, Jacobi) on the same SSP, bit for bit in every recorded signal."""
+    from cosim.car import run
+    result = run(native_fmus / f"{NATIVE_ROAD_SYSTEM_NAME}.ssp", scenario=SCENARIO, road=None,
+                 duration=T, step=H, algorithm="jacobi", record=list(linux_run))
+    assert result.status == "ok"
+    ours = result.data()
+    assert [n for n in linux_run
+            if not np.array_equal(np.asarray(ours[n][1:N + 1]), linux_run[n])] == []
 
 
 @pytest.fixture(scope="session")

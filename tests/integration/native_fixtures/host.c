@@ -337,7 +337,10 @@ static int plan(const char *plan_path, const char *out_path) {
         fmu_api *f = &apis[inst_fmu[i]];
         comps[i] = f->Instantiate(inst_name[i], fmi2CoSimulation, fmu_guid[inst_fmu[i]],
                                   fmu_uri[inst_fmu[i]], &cb, fmi2False, fmi2False);
-        if (comps[i] == NULL) { fprintf(stderr, "fmi2Instantiate(%s) failed\n", inst_name[i]); return 1; }
+        if (comps[i] == NULL) {
+            fprintf(stderr, "fmi2Instantiate(%s) failed\n", inst_name[i]);
+            return 1;
+        }
         CHECK(f->SetupExperiment(comps[i], fmi2False, 0.0, 0.0, fmi2False, 0.0));
     }
     for (k = 0; k < n_starts; k++) {
