@@ -7,8 +7,10 @@ section it rests on (FMI 2.0.4; for SSP the normative SSP 1.0 schemas):
 - ``error``: the standard requires it of the FMU, its archive, its schema or its XML
   rules ("shall", "must");
 - ``warning``: robustness the standard does not require (refusing a call that the
-  importer was not allowed to make, fmi2Fatal where fmi2Error would do, missing units);
-- ``info``: facts (capabilities, platforms); an info check never fails a file.
+  importer was not allowed to make, fmi2Fatal where fmi2Error would do, a parameter among
+  the dependencies of an output);
+- ``info``: facts (capabilities, platforms, missing units, a run the FMU ended itself);
+  an info check never fails a file, not even under ``strict``.
 
 A check's ``status`` is ``pass``, ``fail`` or ``skip``; a file passes when no check of
 severity error failed (``strict``: and no warning). `SEVERITIES` lists every check.
@@ -33,7 +35,9 @@ Python::
 
 ``report`` is what ``--json`` prints: ``{"files": [{"path", "kind": "fmu"|"ssp",
 "passed", "errors", "warnings", "checks": [{"name", "status", "severity", "reference",
-"message", "seconds"}]}], "passed", "strict", "errors", "warnings"}``.
+"message", "seconds"}]}], "passed", "strict", "errors", "warnings", "tool_errors"}``
+(``tool_errors``: what the checker itself could not do, such as writing an output CSV;
+never an FMU's error, and ``mr-cosim validate`` exits 3 for it).
 """
 from __future__ import annotations
 
@@ -59,13 +63,14 @@ from typing import Callable, Dict, Iterable, List, Optional, Tuple
 from urllib.parse import unquote, urlparse
 from xml.sax.saxutils import escape as _xml_escape, quoteattr as _xml_attr
 
-from cosim.errors import UsageError
+from cosim.errors import MrCosimError, UsageError
 from cosim.system import _did_you_mean
 from cosim.validate_child import (CHECKS as BEHAVIOUR_SEVERITIES, GROUPS,
                                   MULTI_INSTANCE_GROUPS, PROBE_GROUPS)
 
 __all__ = ["validate", "check_fmu", "check_ssp", "format_file", "format_summary",
            "write_junit", "junit_xml", "severity_table", "add_parser", "main", "UsageError",
+           "ToolError",
            "STATIC_CHECKS", "BEHAVIOUR_CHECKS", "DERIVED_CHECKS", "FMU_CHECKS", "SSP_CHECKS",
            "SEVERITIES"]
 
@@ -79,7 +84,12 @@ SHORT_STEPS = 50                # steps of the compared runs (reset, state, inst
 
 
 # UsageError (cosim.errors): bad command-line input, a missing path, one that is neither
-# an FMU nor an SSP, an option out of range (exit code 2).
+# an FMU nor an SSP, an option out of range, an output that cannot be written (exit code 2).
+
+
+class ToolError(MrCosimError, RuntimeError):
+    """The checker itself failed while it ran (a temporary folder it cannot make, a report
+    it cannot write): exit code 3, never an FMU's error."""
 
 
 # --------------------------------------------------------------------------- severities
@@ -129,8 +139,9 @@ _STATIC: Dict[str, Tuple[str, str]] = {
         "ignored\" (the FMU Compliance Checker rejects the XML); §2.2.2: a conversion factor "
         "of 0 converts nothing (FMI Library rejects it)"),
     "missing units": (
-        "warning", "FMI 2.0.4 §2.2.2: units are optional, but without them an importer can "
-        "neither check nor convert connections"),
+        "info", "FMI 2.0.4 §2.2.2, §2.2.3: units are optional (the unit attribute and the "
+        "UnitDefinitions element may be left out); without them an importer can neither "
+        "check nor convert connections"),
     "ranges": (
         "error", "FMI 2.0.4 §2.2.3: min and max bound every value of the variable (value >= "
         "min, value <= max), the start value included (§2.2.7); the value of an Enumeration "
@@ -141,9 +152,20 @@ _STATIC: Dict[str, Tuple[str, str]] = {
         "derivative; a continuous-time state has causality local or output"),
     "model structure": (
         "error", "FMI 2.0.4 §2.2.8: Unknown indices between 1 and the number of variables; "
-        "Outputs lists every output once; dependencies are Knowns, in ascending order; "
-        "dependenciesKind only with dependencies and as many entries, in InitialUnknowns "
-        "only \"dependent\" or \"constant\""),
+        "Outputs lists every output once; dependencies are Knowns (or parameters, see "
+        "\"dependencies on parameters\"), in ascending order; dependenciesKind only with "
+        "dependencies and as many entries, in InitialUnknowns only \"dependent\" or "
+        "\"constant\""),
+    "dependencies on parameters": (
+        "warning", "FMI 2.0.4 §2.2.8 (fmi2VariableDependency.xsd), Outputs and Derivatives: "
+        "\"Dependency of scalar Unknown from Knowns in Continuous-Time and Event Mode "
+        "(ModelExchange), and at Communication Points (CoSimulation) ... The Knowns are "
+        "\"inputs\", \"continuous states\" and \"independent variable\"\"; a parameter is "
+        "none of them, but it is constant while the FMU steps, so the list is wider than "
+        "the standard defines and misleads no importer (the Reference FMUs' BouncingBall "
+        "lists its parameter g); InitialUnknowns: \"The Knowns are \"inputs\", \"variables "
+        "with initial=exact\", and \"independent variable\"\", so a parameter with "
+        "initial=exact is a Known there and passes"),
     "initial unknowns": (
         "error", "FMI 2.0.4 §2.2.8: InitialUnknowns lists initial unknowns only (outputs and "
         "continuous-time states or derivatives with initial approx or calculated, "
@@ -837,7 +859,8 @@ def _check_display_units(m: _Model):
 def _check_missing_units(m: _Model):
     missing = [v for v in m.variables if v.kind == "Real" and v.attr("unit") is None
                and v.causality in ("input", "output", "parameter", "calculatedParameter")]
-    problems = [f"{v.where()} ({v.causality}) has no unit" for v in missing]
+    problems = [f"{v.where()} ({v.causality}) has no unit (allowed; an importer cannot "
+                "check or convert it)" for v in missing]
     return problems, "every Real input, output and parameter has a unit"
 
 
@@ -976,7 +999,8 @@ def _check_model_structure(m: _Model):
                         what = "an input, a variable with initial=\"exact\" or the " \
                                "independent variable"
                     else:
-                        known = k.causality in ("input", "independent") or id(k) in states
+                        known = k.causality in ("input", "independent") or id(k) in states \
+                            or k.causality in _PARAMETERS  # "dependencies on parameters"
                         what = "an input, a continuous-time state or the independent variable"
                     if not known:
                         problems.append(f"{where}: dependency {j} ({k.name}, {k.causality}) is "
@@ -1011,6 +1035,43 @@ def _check_model_structure(m: _Model):
                             "(every output must be)")
     return problems, f"{len(outputs)} output{'s' if len(outputs) != 1 else ''} listed; every " \
                      "index and dependency points at a variable that may be there"
+
+
+_PARAMETERS = ("parameter", "calculatedParameter")
+
+
+def _check_parameter_dependencies(m: _Model):
+    """Outputs and Derivatives whose dependencies list a parameter (not a Known of
+    §2.2.8 there, a warning); InitialUnknowns that depend on a parameter with
+    initial=exact are named in the message (a Known in Initialization Mode)."""
+    n = len(m.variables)
+    problems, initial = [], []
+    for list_name in ("Outputs", "Derivatives", "InitialUnknowns"):
+        for u in m.unknowns.get(list_name) or []:
+            v = m.var(_int(u.index_text) or 0)
+            if v is None or u.deps_text is None:
+                continue  # an index that points nowhere: the model structure check
+            deps = [m.var(j) for j in (_int(d) for d in u.deps_text.split())
+                    if j is not None and 1 <= j <= n]
+            params = [k for k in deps if k.causality in _PARAMETERS]
+            if not params:
+                continue
+            names = ", ".join(f"{k.name} ({k.causality})" for k in params)
+            if list_name == "InitialUnknowns":
+                exact = [k for k in params if k.effective_initial() == "exact"]
+                if exact:
+                    initial.append(f"{v.name} on " + ", ".join(k.name for k in exact))
+                continue  # a calculatedParameter there: the model structure check
+            problems.append(f"{list_name}/Unknown {v.name!r} (line {u.line}) depends on "
+                            f"{names}: the Knowns of {list_name} are inputs, continuous "
+                            "states and the independent variable")
+    if problems:
+        return problems, ""
+    text = "no Outputs or Derivatives dependency on a parameter"
+    if initial:
+        text += ("; InitialUnknowns depend on parameters with initial=exact, Knowns in "
+                 "Initialization Mode: " + "; ".join(initial))
+    return [], text
 
 
 def _initial_unknowns(m: _Model) -> Tuple[set, List[int]]:
@@ -1221,6 +1282,7 @@ def _static_checks(path: Path, out: _Checks):
                      ("missing units", _check_missing_units), ("ranges", _check_ranges),
                      ("derivatives", _check_derivatives),
                      ("model structure", _check_model_structure),
+                     ("dependencies on parameters", _check_parameter_dependencies),
                      ("initial unknowns", _check_initial_unknowns),
                      ("initial unknowns complete", _check_initial_unknowns_complete),
                      ("default experiment", _check_experiment)):
@@ -1403,6 +1465,20 @@ def read_input_file(path: Path, model: _Model, label: str) -> dict:
 # --------------------------------------------------------------------------- child process
 
 
+def _temporary_folder() -> Path:
+    """A new temporary folder of this run; `ToolError` naming the folder if it cannot be
+    made."""
+    import tempfile
+
+    from cosim.lifecycle import make_temporary_directory, os_error_message
+    try:
+        return make_temporary_directory("validate")
+    except OSError as e:
+        raise ToolError(os_error_message(
+            e, f"cannot make a temporary folder in {tempfile.gettempdir()}",
+            "set TMPDIR to a folder you may write to")) from None
+
+
 def _signal_text(returncode: int) -> str:
     try:
         return f"signal {-returncode} {signal.Signals(-returncode).name}"
@@ -1451,9 +1527,9 @@ def _kill(proc: subprocess.Popen) -> None:
 
 def _run_child(fmu: Path, groups: List[str], plan: dict, timeout: float,
                file_deadline: float) -> _ChildRun:
-    from cosim.lifecycle import check_signals, make_temporary_directory
+    from cosim.lifecycle import check_signals
     run = _ChildRun()
-    workdir = str(make_temporary_directory("validate"))
+    workdir = str(_temporary_folder())
     proc = None
     try:
         plan_file = Path(workdir) / "plan.json"
@@ -1529,7 +1605,7 @@ def _behaviour_checks(fmu: Path, model: _Model, plan: dict, timeout: float,
     """The checks of the child processes, in the order of BEHAVIOUR_CHECKS, and what the
     derived checks need (``returned`` of the probes, logger problems, messages logged)."""
     results: Dict[str, dict] = {}
-    evidence = {"returned": {}, "logger": [], "logged": 0}
+    evidence = {"returned": {}, "logger": [], "logged": 0, "tool_errors": []}
     file_deadline = time.monotonic() + file_timeout
     once = (model.cs or {}).get("canBeInstantiatedOnlyOncePerProcess") in ("true", "1")
     pending = list(GROUPS)
@@ -1563,6 +1639,8 @@ def _behaviour_checks(fmu: Path, model: _Model, plan: dict, timeout: float,
                 current = doing = None
             elif "logger" in ev:
                 evidence["logger"].append(ev["logger"])
+            elif "tool_error" in ev:
+                evidence["tool_errors"].append(ev["tool_error"])
             elif "logged" in ev:
                 evidence["logged"] += int(ev["logged"])
             elif "group_done" in ev:
@@ -1701,13 +1779,15 @@ def check_fmu(path, *, label: Optional[str] = None, experiment: Experiment = Exp
             plan["table"] = table
         target = _csv_target(experiment, label, _csv_names if _csv_names is not None else set())
         if target is not None:
-            plan["csv"] = str(target)
+            plan["csv"] = str(target.absolute())  # the child runs in a folder of its own
             extra["output_csv"] = str(target)
         checks, evidence = _behaviour_checks(path, model, plan, timeout, file_timeout)
         out.items += checks
         _derived_checks(checks, evidence, out)
-        if target is not None and not target.is_file():
+        if target is not None and (not target.is_file() or evidence["tool_errors"]):
             extra.pop("output_csv")
+        if evidence["tool_errors"]:
+            extra["tool_errors"] = list(evidence["tool_errors"])
     else:
         out.skip(BEHAVIOUR_CHECKS + DERIVED_CHECKS, reason)
     return _entry(label, "fmu", out.items, strict, **extra)
@@ -2286,8 +2366,7 @@ def check_ssp(path, *, label: Optional[str] = None, experiment: Experiment = Exp
                 if "SystemStructure.ssd" not in {i.filename for i in infos}:
                     problem = "no SystemStructure.ssd at the root of the archive"
                 else:
-                    from cosim.lifecycle import make_temporary_directory
-                    tmp = make_temporary_directory("validate")
+                    tmp = _temporary_folder()
                     extract(path, tmp, kind="SSP")
             except ArchiveError as e:
                 problem = e.reason if isinstance(e, CorruptArchiveError) else \
@@ -2392,7 +2471,9 @@ def validate(paths: Iterable, *, experiment: Experiment = Experiment(),
                                _csv_names=csv_names)
     return {"files": files, "passed": all(f["passed"] for f in files), "strict": strict,
             "errors": sum(f["errors"] for f in files),
-            "warnings": sum(f["warnings"] for f in files)}
+            "warnings": sum(f["warnings"] for f in files),
+            "tool_errors": [f"{f['path']}: {e}" for f in files
+                            for e in f.get("tool_errors", [])]}
 
 
 # --------------------------------------------------------------------------- output
@@ -2501,9 +2582,27 @@ def severity_table() -> str:
 # --------------------------------------------------------------------------- command line
 
 
+def _writable(path: Path, option: str) -> None:
+    """`UsageError` unless ``path`` can be opened for writing (tried before the checks run,
+    the file left as it was)."""
+    from cosim.lifecycle import os_error_message
+    existed = path.exists()
+    try:
+        with open(path, "a", encoding="utf-8"):
+            pass
+    except OSError as e:
+        raise UsageError(os_error_message(e, f"{option} {path} cannot be written")) from None
+    if not existed:
+        path.unlink(missing_ok=True)
+
+
 def _cmd_validate(args) -> int:
     """Exit code 0: no error (with --strict: no warning either); 1: an error (or a warning
-    under --strict); 2: a usage error; 3: the checker itself failed."""
+    under --strict); 2: a usage error (an output that cannot be written among them); 3: the
+    checker itself failed (a temporary folder or an output it could not write while it
+    ran: named on standard error, never counted as an FMU's error)."""
+    from cosim.lifecycle import os_error_message
+    tool_errors: List[str] = []
     try:
         experiment = Experiment(stop_time=args.stop_time, step_size=args.step_size,
                                 steps=args.steps, excite=args.excite,
@@ -2518,13 +2617,22 @@ def _cmd_validate(args) -> int:
             junit = Path(args.junit)
             if junit.is_dir() or not junit.absolute().parent.is_dir():
                 raise UsageError(f"--junit must be a file in an existing folder but was {junit}")
+            _writable(junit, "--junit")
         report = validate(args.paths, experiment=experiment, timeout=args.timeout,
                           file_timeout=args.file_timeout, strict=args.strict, on_file=show)
+        tool_errors += report.get("tool_errors", [])
         if args.junit:
-            write_junit(report, args.junit)
+            try:
+                write_junit(report, args.junit)
+            except OSError as e:
+                tool_errors.append(os_error_message(e, f"cannot write the JUnit report "
+                                                       f"{args.junit}"))
     except UsageError as e:
         print(f"mr-cosim validate: error: {e}", file=sys.stderr)
         return 2
+    except ToolError as e:
+        print(f"mr-cosim validate: error: the checker itself failed: {e}", file=sys.stderr)
+        return 3
     except KeyboardInterrupt as e:
         from cosim.lifecycle import Interrupted
         if isinstance(e, Interrupted):
@@ -2539,6 +2647,10 @@ def _cmd_validate(args) -> int:
         print(json.dumps(strict_json(report), indent=2, allow_nan=False))
     else:
         print(format_summary(report))
+    if tool_errors:  # the verdict above stands; the checker's own output is incomplete
+        for e in tool_errors:
+            print(f"mr-cosim validate: error: the checker itself failed: {e}", file=sys.stderr)
+        return 3
     return 0 if report["passed"] else 1
 
 

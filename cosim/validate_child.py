@@ -12,6 +12,8 @@ of checks and writes one JSON object per line to its standard output, the protoc
     {"result": "simulation", "status": "pass", "message": "...", "returned": "fmi2OK"}
     {"logger": "..."}       a log message that breaks a rule of FMI 2.0.4 §2.1.5
     {"logged": 12}          messages checked in the group that just ended
+    {"tool_error": "..."}   the checker itself failed (an output CSV it cannot write): not
+                            the FMU's doing; the parent exits 3
     {"group_done": "lifecycle"}
     {"fatal": "simulation"} an FMI call returned fmi2Fatal: no FMI function may be called
                             again in this process (FMI 2.0.4 §2.1.3); the child stops, the
@@ -77,6 +79,12 @@ CHECKS: Dict[str, Tuple[str, str]] = {
         "error", "FMI 2.0.4 §4.2.2: fmi2DoStep integrates exactly to tc_i + hc_i; §2.2.5: "
         "the DefaultExperiment gives startTime, stopTime and the preferred "
         "communication step size"),
+    "self-termination": (
+        "info", "FMI 2.0.4 §4.2.3: fmi2Terminated \"Returns fmi2True, if the slave wants to "
+        "terminate the simulation. Can be called after fmi2DoStep(..) returned fmi2Discard. "
+        "Use fmi2LastSuccessfulTime to determine the time instant at which the slave "
+        "terminated\": a run the FMU ends so passes, at that time; any other fmi2Discard "
+        "fails the check it happened in"),
     "output values": (
         "warning", "FMI 2.0.4 §2.2.3 (non-normative): the FMU is expected to return values "
         "within min/max; the standard does not forbid NaN or infinity"),
@@ -121,7 +129,7 @@ CHECKS: Dict[str, Tuple[str, str]] = {
 GROUPS: Dict[str, Tuple[str, ...]] = {
     "lifecycle": ("exported functions", "version and platform", "instantiate",
                   "setupExperiment", "initialisation", "outputs", "simulation",
-                  "output values", "terminate", "reset", "free"),
+                  "self-termination", "output values", "terminate", "reset", "free"),
     "FMU state": ("FMU state", "serialized FMU state"),
     "two instances": ("two instances",),
     "determinism": ("determinism",),
@@ -186,6 +194,32 @@ def _g(x: float) -> str:
 
 class CheckFailed(Exception):
     """The check fails with this message."""
+
+
+class Skipped(Exception):
+    """The check cannot be made on this FMU (the message says why): skipped."""
+
+
+class Terminated(CheckFailed):
+    """fmi2DoStep returned fmi2Discard and fmi2GetBooleanStatus(fmi2Terminated) is true:
+    the FMU ended the run itself (FMI 2.0.4 §4.2.3). ``k``: the step it refused (the steps
+    done before it), ``t``: that step's start, ``last``: fmi2LastSuccessfulTime (None if the
+    FMU did not give it)."""
+
+    def __init__(self, what: str, k: int, t: float, last: Optional[float], log: str):
+        self.what, self.k, self.t, self.last, self.log = what, k, t, last, log
+        super().__init__(f"{what} returned fmi2Discard with fmi2Terminated true: the FMU "
+                         f"ended the run itself at t={_g(self.time)}{log}")
+
+    @property
+    def time(self) -> float:
+        """Where the run ended: fmi2LastSuccessfulTime, else the refused step's start."""
+        return self.t if self.last is None else self.last
+
+    def describe(self) -> str:
+        last = "not given" if self.last is None else _g(self.last)
+        return (f"{self.what} returned fmi2Discard, fmi2GetBooleanStatus(fmi2Terminated) "
+                f"fmi2True, fmi2LastSuccessfulTime {last}{self.log}")
 
 
 # --------------------------------------------------------------------------- the logger
@@ -415,6 +449,7 @@ class Instance:
         self.n_logged = 0
         self.loaded = self.instantiated = self.initialised = self.terminated = False
         self.freed = self.errored = False
+        self.ended: Optional[Terminated] = None  # the FMU ended the run itself
 
     # -- logging
 
@@ -563,18 +598,42 @@ class Instance:
         return tuple(values[i] for i in self.ctx._perm)
 
     def step(self, k: int) -> None:
+        """Communication step k; `Terminated` if the FMU ends the run itself there (fmi2Discard
+        with fmi2Terminated true), `CheckFailed` for any other status worse than a warning."""
+        from fmpy.fmi2 import fmi2LastSuccessfulTime, fmi2Terminated
         t, h = self.ctx.time_of(k), self.ctx.step_of(k)
         self.set_inputs(k, quiet=True)
         what = f"fmi2DoStep(t={_g(t)}, h={h:g})"
         self.ctx.doing(f"{what} on {self.name}")
-        self.ok(what, self.slave.doStep, t, h, False, quiet=True)
+        status, _, log = self.call(what, self.slave.doStep, t, h, False, quiet=True)
+        if status <= WARNING:
+            return
+        if status == DISCARD:
+            # FMI 2.0.4 §4.2.3: after fmi2Discard the master may ask whether the slave wants
+            # to end the simulation, and when it stopped
+            st, terminated, _ = self.call("fmi2GetBooleanStatus(fmi2Terminated)",
+                                          self.slave.getBooleanStatus, fmi2Terminated)
+            if st <= WARNING and terminated:
+                st, last, _ = self.call("fmi2GetRealStatus(fmi2LastSuccessfulTime)",
+                                        self.slave.getRealStatus, fmi2LastSuccessfulTime)
+                self.ended = Terminated(what, k, t, last if st <= WARNING else None, log)
+                raise self.ended
+            why = ("fmi2GetBooleanStatus(fmi2Terminated) returned " + _status_name(st)
+                   if st > WARNING else "fmi2GetBooleanStatus(fmi2Terminated) is fmi2False")
+            raise CheckFailed(f"{what} returned fmi2Discard and {why}: the FMU did not end "
+                              f"the run, it refused the step{log}")
+        raise CheckFailed(f"{what} returned {_status_name(status)}{log}")
 
     def run(self, k0: int, n: int, on_row: Optional[Callable[[float, tuple], None]] = None
             ) -> List[tuple]:
-        """Steps k0 .. k0+n-1; the outputs after each."""
+        """Steps k0 .. k0+n-1; the outputs after each. A run the FMU ends itself stops there
+        (``self.ended`` says where) with the rows of the steps done."""
         rows = []
         for k in range(k0, k0 + n):
-            self.step(k)
+            try:
+                self.step(k)
+            except Terminated:
+                break
             t_end = self.ctx.end_of(k)
             row = self.outputs(f"after the step at t={_g(self.ctx.time_of(k))}", quiet=True)
             rows.append(row)
@@ -646,6 +705,8 @@ class Group:
             status = "pass"
         except Probed as e:
             status, message, returned = "fail", str(e), e.returned
+        except Skipped as e:
+            status, message = "skip", f"not run: {e}"
         except CheckFailed as e:
             status, message = "fail", str(e)
         except Exception as e:  # fmpy raising something else, or a checker bug: a finding
@@ -709,15 +770,44 @@ class _OutputLimits:
 
 class _CsvWriter:
     """The simulated outputs as an FMI cross-check CSV, in the FMU Compliance Checker's
-    format: quoted names, "time" first, Reals as %.16E, Booleans 1/0, CR LF."""
+    format: quoted names, "time" first, Reals as %.16E, Booleans 1/0, CR LF.
+
+    A file it cannot write (no such folder, no permission, a full disk) is the checker's
+    failure, not the FMU's: ``error`` says what went wrong, writing stops, and the
+    simulation goes on."""
 
     def __init__(self, path: str, ctx: Context):
-        self.file = open(path, "w", encoding="utf-8", newline="")
+        self.path, self.error, self.file = path, None, None
         self.kinds = [v.type for v in ctx.outputs]
         names = ["time"] + ctx.out_names
-        self.file.write(",".join('"' + n.replace('"', '""') + '"' for n in names) + "\r\n")
+        try:
+            self.file = open(path, "w", encoding="utf-8", newline="")
+        except OSError as e:
+            self._failed(e)
+            return
+        self._write(",".join('"' + n.replace('"', '""') + '"' for n in names) + "\r\n")
+
+    def _failed(self, e: OSError) -> None:
+        from cosim.lifecycle import os_error_message
+        self.error = os_error_message(e, f"cannot write the output CSV {self.path}")
+        if self.file is not None:
+            try:
+                self.file.close()
+            except OSError:
+                pass
+            self.file = None
+
+    def _write(self, text: str) -> None:
+        if self.file is None:
+            return
+        try:
+            self.file.write(text)
+        except OSError as e:
+            self._failed(e)
 
     def row(self, t: float, values: tuple) -> None:
+        if self.file is None:
+            return
         cells = ["%.16E" % t]
         for kind, x in zip(self.kinds, values):
             if kind == "Real":
@@ -728,10 +818,16 @@ class _CsvWriter:
                 cells.append('"' + (x or "").replace('"', '""') + '"')
             else:
                 cells.append("%d" % x)
-        self.file.write(",".join(cells) + "\r\n")
+        self._write(",".join(cells) + "\r\n")
 
     def close(self) -> None:
-        self.file.close()
+        if self.file is not None:
+            try:
+                self.file.close()
+            except OSError as e:
+                self.file = None
+                self._failed(e)
+            self.file = None
 
 
 def lifecycle(ctx: Context, g: Group) -> None:
@@ -790,15 +886,39 @@ def lifecycle(ctx: Context, g: Group) -> None:
             if writer is not None and first:
                 writer.row(ctx.t0, first[0])
             first.extend(a.run(0, n, on_row))
+            e = a.ended
+            if e is not None and e.last is not None and e.last > e.t + 1e-12 * max(1.0, abs(e.t)):
+                # the FMU got past the refused step's start: its outputs at the time it
+                # reached (what fmpy's simulate_fmu records too)
+                on_row(e.last, a.outputs(f"after fmi2Discard at t={_g(e.last)}", quiet=True))
         finally:
             if writer is not None:
                 writer.close()
+                if writer.error:  # the checker's failure: the parent exits 3, the FMU passes
+                    emit({"tool_error": writer.error})
         stop = ctx.end_of(n - 1)
         text = (f"{n} step{'s' if n != 1 else ''} of {ctx.h:g} s from t={_g(ctx.t0)} to "
                 f"{_g(stop)} s ({ctx.plan.get('source', 'plan')})")
         if ctx.last_step != ctx.h and n > 1:
             text += f", the last {ctx.last_step:.6g} s long to end on the stop time"
+        if a.ended is not None:
+            e = a.ended
+            text += (f"; the FMU ended the run itself at t={_g(e.time)}, in the step from "
+                     f"t={_g(e.t)} after {e.k} of these steps (fmi2Discard with "
+                     "fmi2Terminated, §4.2.3)")
         return f"{text}; {ctx.describe_inputs()}; outputs read after each step"
+
+    def self_termination():
+        e = a.ended
+        if e is None:
+            return "the FMU did not end the run itself (no fmi2Discard)"
+        text = (f"the FMU ended the run itself at t={_g(e.time)}, after {e.k} steps: "
+                f"{e.describe()}")
+        if e.last is not None and not (e.t - 1e-9 * max(1.0, abs(e.t)) <= e.last
+                                       <= e.t + ctx.step_of(e.k) * (1 + 1e-9)):
+            text += (f"; fmi2LastSuccessfulTime {_g(e.last)} lies outside the refused step "
+                     f"[{_g(e.t)}, {_g(e.t + ctx.step_of(e.k))}]")
+        return text
 
     def output_values():
         if limits.found:
@@ -813,10 +933,18 @@ def lifecycle(ctx: Context, g: Group) -> None:
         return "fmi2OK after the simulation"
 
     def reset():
+        sim_end = a.ended
         a.ok("fmi2Reset", a.slave.reset)  # allowed after fmi2Error and when terminated too
         a.initialised = a.errored = a.terminated = False
+        a.ended = None
         a.start()
         again = [a.outputs("after initialisation")] + a.run(0, short)
+        again_end = a.ended
+        if again_end is not None and (sim_end is None or again_end.k != sim_end.k):
+            before = (f"the first run went on to step {min(short, n)}" if sim_end is None
+                      else f"the first run ended itself after {sim_end.k} steps")
+            raise CheckFailed(f"after fmi2Reset the FMU ended the run itself after "
+                              f"{again_end.k} steps ({again_end.describe()}); {before}")
         diff = _first_difference(first[:short + 1], again, ctx.out_names, with_init=True)
         if diff:
             raise CheckFailed(f"after fmi2Reset the same inputs gave other outputs than the "
@@ -837,6 +965,7 @@ def lifecycle(ctx: Context, g: Group) -> None:
     g.check("initialisation", initialise, requires=("setupExperiment",))
     g.check("outputs", outputs, requires=("initialisation",))
     g.check("simulation", simulate, requires=("outputs",))
+    g.check("self-termination", self_termination, requires=("simulation",))
     g.check("output values", output_values, requires=("simulation",))
     g.check("terminate", terminate, unless=(
         "not run: the instance is not initialised" if not a.initialised else
@@ -847,64 +976,97 @@ def lifecycle(ctx: Context, g: Group) -> None:
             "not run: there is no instance to free")
 
 
-def fmu_state(ctx: Context, g: Group) -> None:
+def _state_round_trip(ctx: Context, name: str, save: Callable, restore: Callable,
+                      what: str) -> str:
+    """Run ``n`` steps, ``save(inst)``, ``n`` steps, ``restore(inst, saved)``, the same ``n``
+    steps again; the two runs must agree. Each check has an instance of its own, so no
+    earlier check leaves it at a time it does not expect. An FMU that ends the run itself
+    during the first ``n`` steps (after ``m``) is saved after ``m // 2`` steps instead, in a
+    new instance; both runs after the save must then end at the same step."""
     n = ctx.short
-    inst = Instance(ctx, "validate_state")
-    k = 0
-
-    def ready():
-        nonlocal k
-        if not inst.initialised:
+    lead = n
+    for attempt in (1, 2, 3):
+        inst = Instance(ctx, name)
+        try:
             with _getting_there():
                 inst.instantiate()
                 inst.start()
-                inst.run(0, n)
-            k = n
+                inst.run(0, lead)
+            if inst.ended is not None:
+                done = inst.ended.k
+                if attempt == 1 and done >= 2:
+                    lead = done // 2
+                    continue
+                raise Skipped(f"the FMU ended the run itself after {done} step"
+                              f"{'s' if done != 1 else ''}, too early to save a state in "
+                              "between")
+            saved = save(inst)
+            once = inst.run(lead, n)
+            once_end, inst.ended = inst.ended, None
+            if once_end is not None and not once and attempt < 3 and lead >= 2:
+                lead //= 2  # it ended right after the save: save earlier
+                continue
+            restore(inst, saved)
+            again = inst.run(lead, n)
+            again_end = inst.ended
+            diff = _first_difference(once, again, ctx.out_names)
+            if diff:
+                raise CheckFailed(f"after {what} the same {n} steps gave other outputs: "
+                                  f"{diff}")
+            if (once_end is None) != (again_end is None):
+                first, second = (("ended itself", "did not") if once_end is not None else
+                                 ("did not end itself", "did"))
+                raise CheckFailed(f"after {what} the FMU {second} where the first run "
+                                  f"{first}")
+            text = (f"saved after {lead} steps, {len(once)} steps, restored, the same "
+                    f"{len(again)} steps: identical outputs")
+            if once_end is not None:
+                text += f", both runs ended by the FMU itself at t={_g(once_end.time)}"
+            return text
+        finally:
+            inst.close()
+    raise AssertionError("unreachable")
 
-    def state():
-        nonlocal k
-        ready()
-        saved = inst.ok("fmi2GetFMUstate", inst.slave.getFMUstate)
-        once = inst.run(k, n)
+
+def fmu_state(ctx: Context, g: Group) -> None:
+    def save_state(inst):
+        return inst.ok("fmi2GetFMUstate", inst.slave.getFMUstate)
+
+    def restore_state(inst, saved):
         inst.ok("fmi2SetFMUstate", inst.slave.setFMUstate, saved)
-        again = inst.run(k, n)
         inst.ok("fmi2FreeFMUstate", inst.slave.freeFMUstate, saved)
-        k += n
-        diff = _first_difference(once, again, ctx.out_names)
-        if diff:
-            raise CheckFailed(f"after fmi2SetFMUstate the same {n} steps gave other outputs: "
-                              f"{diff}")
-        return f"saved after {n} steps, {n} steps, restored, the same {n} steps: identical " \
-               "outputs"
 
-    def serialized():
-        nonlocal k
-        ready()
+    def save_serialized(inst):
         saved = inst.ok("fmi2GetFMUstate", inst.slave.getFMUstate)
         blob = inst.ok("fmi2SerializeFMUstate", inst.slave.serializeFMUstate, saved)
         inst.ok("fmi2FreeFMUstate", inst.slave.freeFMUstate, saved)
-        once = inst.run(k, n)
+        return blob
+
+    def restore_serialized(inst, blob):
         restored = inst.ok("fmi2DeSerializeFMUstate", inst.slave.deSerializeFMUstate, blob)
         inst.ok("fmi2SetFMUstate", inst.slave.setFMUstate, restored)
-        again = inst.run(k, n)
         inst.ok("fmi2FreeFMUstate", inst.slave.freeFMUstate, restored)
-        k += n
-        diff = _first_difference(once, again, ctx.out_names)
-        if diff:
-            raise CheckFailed(f"after a serialize/deserialize round trip the same {n} steps "
-                              f"gave other outputs: {diff}")
-        return (f"serialized to {len(blob)} bytes, {n} steps, deserialized and set, the "
-                f"same {n} steps: identical outputs")
 
-    try:
-        g.check("FMU state", state, unless=None if ctx.cs.canGetAndSetFMUstate else
-                "the FMU does not claim canGetAndSetFMUstate")
-        g.check("serialized FMU state", serialized, unless=(
-            "the FMU does not claim both canGetAndSetFMUstate and canSerializeFMUstate"
-            if not (ctx.cs.canSerializeFMUstate and ctx.cs.canGetAndSetFMUstate) else
-            "not run: the instance returned fmi2Error" if inst.errored else None))
-    finally:
-        inst.close()
+    def state():
+        return _state_round_trip(ctx, "validate_state", save_state, restore_state,
+                                 "fmi2SetFMUstate")
+
+    def serialized():
+        size = []
+
+        def save(inst):
+            blob = save_serialized(inst)
+            size.append(len(blob))
+            return blob
+        text = _state_round_trip(ctx, "validate_serialized", save, restore_serialized,
+                                 "a serialize/deserialize round trip")
+        return text.replace("saved after", f"serialized to {size[-1]} bytes after", 1)
+
+    g.check("FMU state", state, unless=None if ctx.cs.canGetAndSetFMUstate else
+            "the FMU does not claim canGetAndSetFMUstate")
+    g.check("serialized FMU state", serialized, unless=(
+        "the FMU does not claim both canGetAndSetFMUstate and canSerializeFMUstate"
+        if not (ctx.cs.canSerializeFMUstate and ctx.cs.canGetAndSetFMUstate) else None))
 
 
 def _once_per_process(ctx: Context) -> Optional[str]:
@@ -937,8 +1099,10 @@ def instances(ctx: Context, g: Group) -> None:
         finally:
             for inst in (a, b):
                 inst.close()
+        ended = "" if a.ended is None else f" (the FMU ended both runs itself at t=" \
+                                           f"{_g(a.ended.time)})"
         return (f"validate_a and validate_b at once: stepping one leaves the other's outputs "
-                f"alone, and both give the same outputs over {n} steps")
+                f"alone, and both give the same outputs over {len(a_rows)} steps{ended}")
 
     g.check("two instances", two, unless=_once_per_process(ctx))
 

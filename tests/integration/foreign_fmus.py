@@ -1,4 +1,4 @@
-"""FMUs written as a third party writes them, built for the tests (issue 21, "anyone's FMUs").
+"""FMUs written as a third party writes them, built for the tests.
 
 - ``TypedEcho`` (``foreign_fixtures/typed_echo.c`` and ``TypedEcho.xml``): an FMI 2.0
   co-simulation FMU in C with its own implementation of every fmi2 function, which includes

@@ -286,8 +286,8 @@ def test_typed_echo_is_clean_under_valgrind(tmp_path):
 
 def test_plain_pythonfmu_fmus_have_only_the_known_initial_unknowns_complaint(
         python_foreign_fmus):
-    # FMI-NOTES: pythonfmu 0.7.0 writes no <InitialUnknowns>; fmpy's validator says so for
-    # the outputs, and nothing else is wrong with these two
+    # pythonfmu 0.7.0 writes no <InitialUnknowns> (established by running it); fmpy's
+    # validator says so for the outputs, and nothing else is wrong with these two
     expected = {"TypedSource": "{count, label, odd, ramp, x_mm}",
                 "TypedSink": "{flips, r_copy, sum_n, text_len}"}
     for name, fmu in python_foreign_fmus.items():

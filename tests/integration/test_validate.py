@@ -7,6 +7,7 @@ Expected values come from the FMI 2.0.4 standard (its sections are named beside 
 from the fixtures' own definitions (lag.c, lag_modelDescription.xml) or from facts
 established about pythonfmu 0.7.0 by running it, never from the code under test."""
 import argparse
+import csv
 import json
 import math
 import os
@@ -145,8 +146,14 @@ def test_every_check_has_a_severity_and_a_reference_to_the_standard():
     ("unknown value reference", "error", "§2.1.2"),
     # §2.1.3: fmi2Fatal gives up all instances; fmi2Error would do
     ("fmi2Error, not fmi2Fatal", "warning", "§2.1.3"),
-    # §2.2.2: units are optional
-    ("missing units", "warning", "§2.2.2"),
+    # §2.2.2: units are optional: a fact, not a failure (--strict passes FMUs without)
+    ("missing units", "info", "§2.2.2"),
+    # §4.2.3: fmi2Terminated "Returns fmi2True, if the slave wants to terminate the
+    # simulation": a run the FMU ends so is a fact, not a failure
+    ("self-termination", "info", "§4.2.3"),
+    # §2.2.8: the Knowns of Outputs and Derivatives are inputs, continuous states and the
+    # independent variable; a parameter is none, but constant while the FMU steps
+    ("dependencies on parameters", "warning", "§2.2.8"),
     # §2.2.7 tables of allowed causality/variability/initial
     ("causality and variability", "error", "§2.2.7"),
     ("start values", "error", "§2.2.7"),
@@ -275,10 +282,11 @@ def test_a_plain_third_party_pythonfmu_fmu_passes_with_warnings(python_fmus, tmp
     assert _failed(entry, "error") == {}
     # what pythonfmu 0.7.0 does: fmi2OK to doStep before initialisation, after
     # terminate and with a negative step, fmi2Fatal for an unknown value reference; its
-    # XML has no units and no InitialUnknowns
+    # XML has no InitialUnknowns; and no units, which FMI 2.0 allows (info)
     assert set(_failed(entry, "warning")) == {
         "doStep before initialisation", "doStep after terminate", "negative step size",
-        "fmi2Error, not fmi2Fatal", "missing units", "initial unknowns complete"}
+        "fmi2Error, not fmi2Fatal", "initial unknowns complete"}
+    assert set(_failed(entry, "info")) == {"missing units"}
     for probe in ("doStep before initialisation", "doStep after terminate",
                   "negative step size"):
         assert "returned fmi2OK" in _checks(entry)[probe]["message"]
@@ -287,12 +295,13 @@ def test_a_plain_third_party_pythonfmu_fmu_passes_with_warnings(python_fmus, tmp
                      _checks(entry)["initial unknowns complete"]["message"])
     suite = ET.parse(junit).getroot().find("testsuite")
     assert int(suite.get("failures")) == 0 and int(suite.get("tests")) == len(FMU_CHECKS)
-    # --strict: the six warnings are failures
+    # --strict: the five warnings are failures, the missing units are not
     proc = _cli("--strict", "--junit", junit, "--steps", "3", fmu, tmpdir=tmp_path / "tmp")
     assert proc.returncode == 1
     failures = [c.get("name") for c in ET.parse(junit).getroot().iter("testcase")
                 if c.find("failure") is not None]
-    assert len(failures) == 6 and "negative step size" in failures
+    assert len(failures) == 5 and "negative step size" in failures
+    assert "missing units" not in failures
 
 
 # --------------------------------------------------------------------- an FMU from elsewhere
@@ -983,7 +992,8 @@ def test_json_document_and_exit_code_of_a_failure(lag, tmp_path):
     proc = _cli("--json", "--steps", "3", good, bad, tmpdir=tmp_path / "tmp")
     assert proc.returncode == 1, proc.stderr
     report = json.loads(proc.stdout)
-    assert set(report) == {"files", "passed", "strict", "errors", "warnings"}
+    assert set(report) == {"files", "passed", "strict", "errors", "warnings", "tool_errors"}
+    assert report["tool_errors"] == []
     assert report["passed"] is False and report["errors"] >= 1
     assert [(f["path"], f["kind"], f["passed"]) for f in report["files"]] == [
         (str(good), "fmu", True), (str(bad), "fmu", False)]
@@ -1111,3 +1121,196 @@ def test_excite_drives_the_inputs_and_our_fmus_still_pass(fmu_dir, lag, tmp_path
         if c["status"] == "fail" and c["severity"] == "error"]
     assert "Real inputs excited around their start values" in \
         _checks(report["files"][1])["simulation"]["message"]
+
+
+# ------------------------------------------------------------------------- anyone's FMUs
+# TypedEcho (foreign_fixtures/typed_echo.c, written from the standard alone): fmi2DoStep(t, h)
+# with t >= stop_time - 1e-9 returns fmi2Discard, after which fmi2Terminated is true and
+# fmi2LastSuccessfulTime is t. Its DefaultExperiment: 0 to 1 s in steps of 0.01 s.
+
+ECHO_STEP = 0.01
+
+
+def _echo_steps_before(stop_time: float) -> int:
+    """The steps TypedEcho does before it refuses one (typed_echo.c: the step from
+    t = k*h is refused once t >= stop_time - 1e-9)."""
+    k = 0
+    while not k * ECHO_STEP >= stop_time - 1e-9:
+        k += 1
+    return k
+
+
+@pytest.mark.parametrize("how", ["compiled", "input file"])
+def test_an_fmu_that_ends_the_run_itself_passes_at_that_time(how, typed_echo_fmu, tmp_path):
+    from foreign_fmus import build_typed_echo
+    if how == "compiled":  # stop_time's start value 0.5 (ECHO_STOP_TIME)
+        stop, fmu, extra = 0.5, build_typed_echo(tmp_path, stop_time=0.5,
+                                                 name="TypedEchoStop"), []
+    else:  # the parameter set from an input file, before initialisation
+        stop, fmu = 0.3, typed_echo_fmu
+        inputs = tmp_path / "inputs.csv"
+        inputs.write_text("time,stop_time\n0,0.3\n1,0.3\n")
+        extra = ["--input", inputs]
+    out = tmp_path / "csv"
+    proc = _cli("--json", "--strict", "--output-csv", out, *extra, fmu, tmpdir=tmp_path / "tmp")
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr
+    entry = json.loads(proc.stdout)["files"][0]
+    checks = _checks(entry)
+    k = _echo_steps_before(stop)
+    assert checks["simulation"]["status"] == "pass"
+    assert f"the FMU ended the run itself at t={stop:g}, in the step from t={stop:g} after " \
+           f"{k} of these steps" in checks["simulation"]["message"]
+    term = checks["self-termination"]
+    assert term["severity"] == "info" and term["status"] == "pass"
+    assert f"fmi2LastSuccessfulTime {stop:g}" in term["message"]
+    assert "stop_time = " in term["message"]  # the FMU's own log message
+    # the state probes save before the FMU ends the run, on instances of their own
+    for name in ("FMU state", "serialized FMU state", "reset", "two instances", "determinism"):
+        assert checks[name]["status"] == "pass", (name, checks[name]["message"])
+    assert f"both runs ended by the FMU itself at t={stop:g}" in checks["FMU state"]["message"]
+    # the CSV ends where the FMU did: the row after initialisation and one per step done;
+    # steps counts them, y = gain*u + bias = 2*0 + 0.25 (typed_echo.c, start values)
+    with open(out / f"{Path(fmu).stem}.csv", newline="") as f:
+        rows = list(csv.reader(f))
+    header, body = rows[0], rows[1:]
+    assert len(body) == k + 1
+    assert [int(r[header.index("steps")]) for r in body] == list(range(k + 1))
+    assert {float(r[header.index("y")]) for r in body} == {0.25}
+    assert float(body[-1][0]) == pytest.approx(stop, abs=1e-12)
+
+
+def test_a_discard_that_does_not_end_the_run_is_an_error(lag, private_tmp):
+    # lag.c LAG_DISCARD_LATE: fmi2Discard from t = 0.5 s on, fmi2Terminated false
+    entry = validate([lag("LagDiscard", "LAG_DISCARD_LATE")])["files"][0]
+    sim = _checks(entry)["simulation"]
+    assert sim["status"] == "fail" and sim["severity"] == "error"
+    assert sim["message"].startswith("fmi2DoStep(t=0.5, h=0.01) returned fmi2Discard and "
+                                     "fmi2GetBooleanStatus(fmi2Terminated) is fmi2False")
+    assert _checks(entry)["self-termination"]["status"] == "skip"
+
+
+def test_a_parameter_among_the_dependencies(typed_echo_fmu, tmp_path, private_tmp):
+    # InitialUnknowns: y depends on u, bias and gain (TypedEcho.xml); gain is a parameter
+    # with initial=exact, a Known in Initialization Mode (fmi2ModelDescription.xsd: "The
+    # Knowns are "inputs", "variables with initial=exact", and "independent variable"")
+    entry = validate([typed_echo_fmu], experiment=Experiment(steps=3))["files"][0]
+    deps = _checks(entry)["dependencies on parameters"]
+    assert deps["status"] == "pass"
+    assert "InitialUnknowns depend on parameters with initial=exact" in deps["message"]
+    assert "y on gain" in deps["message"]
+    assert _checks(entry)["model structure"]["status"] == "pass"
+    # Outputs: the Knowns are inputs, continuous states and the independent variable
+    # (fmi2VariableDependency.xsd): gain there is a warning, not an error
+    with zipfile.ZipFile(typed_echo_fmu) as z:
+        entries = {n: z.read(n) for n in z.namelist()}
+    xml = entries["modelDescription.xml"].decode()
+    outputs = xml.split("<Outputs>")[1].split("</Outputs>")[0]
+    entries["modelDescription.xml"] = xml.replace(
+        outputs, outputs.replace('index="5" dependencies="1 2"',
+                                 'index="5" dependencies="1 2 3"')).encode()
+    assert entries["modelDescription.xml"] != xml.encode()
+    changed = tmp_path / "TypedEchoParam.fmu"
+    with zipfile.ZipFile(changed, "w") as z:
+        for n, data in entries.items():
+            z.writestr(n, data)
+    entry = validate([changed], experiment=Experiment(steps=3))["files"][0]
+    assert _failed(entry, "error") == {}
+    assert set(_failed(entry, "warning")) == {"dependencies on parameters"}
+    assert "Outputs/Unknown 'y'" in _checks(entry)["dependencies on parameters"]["message"]
+    assert "depends on gain (parameter)" in \
+        _checks(entry)["dependencies on parameters"]["message"]
+
+
+def test_strict_passes_fmus_without_units(typed_echo_fmu, python_foreign_fmus, tmp_path):
+    # TypedEcho declares no unit for gain, v and w; FMI 2.0.4 §2.2.2 makes units optional
+    proc = _cli("--json", "--strict", typed_echo_fmu, tmpdir=tmp_path / "tmp")
+    assert proc.returncode == 0, proc.stdout[-3000:]
+    entry = json.loads(proc.stdout)["files"][0]
+    units = _checks(entry)["missing units"]
+    assert units["severity"] == "info" and units["status"] == "fail"
+    assert [line.split('"')[1] for line in units["message"].splitlines()[1:]] == [
+        "gain", "v", "w"]
+    # plain pythonfmu FMUs have no unit at all: info too; what --strict still fails them on
+    # is pythonfmu 0.7.0's own doing (no state machine, fmi2Fatal, no InitialUnknowns)
+    proc = _cli("--json", "--strict", "--steps", "5", *python_foreign_fmus.values(),
+                tmpdir=tmp_path / "tmp")
+    report = json.loads(proc.stdout)
+    assert proc.returncode == 1
+    for entry in report["files"]:
+        assert _failed(entry, "error") == {}, entry["path"]
+        assert set(_failed(entry, "info")) == {"missing units"}
+        assert set(_failed(entry, "warning")) == {
+            "doStep before initialisation", "doStep after terminate", "negative step size",
+            "fmi2Error, not fmi2Fatal", "initial unknowns complete"}, entry["path"]
+
+
+def _cli_in(folder: Path, *args, timeout=300):
+    """``python -m cosim.validate ARGS`` run in ``folder`` (relative paths are its)."""
+    return subprocess.run([sys.executable, "-m", "cosim.validate", *map(str, args)],
+                          capture_output=True, text=True, env=_env(folder / "tmp"),
+                          cwd=folder, timeout=timeout)
+
+
+def test_relative_output_csv_and_junit_paths(typed_echo_fmu, tmp_path):
+    (tmp_path / "tmp").mkdir()
+    (tmp_path / "fmus").mkdir()
+    shutil.copy(typed_echo_fmu, tmp_path / "fmus" / "TypedEcho.fmu")
+    proc = _cli_in(tmp_path, "--strict", "--junit", "validate.xml", "--output-csv",
+                   "validate-csv", "fmus/TypedEcho.fmu")
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr
+    assert proc.stdout.rstrip().splitlines()[-1].startswith("validate: passed: 1 file")
+    suite = ET.parse(tmp_path / "validate.xml").getroot().find("testsuite")
+    assert suite.get("name") == "fmus/TypedEcho.fmu" and suite.get("failures") == "0"
+    with open(tmp_path / "validate-csv" / "TypedEcho.csv", newline="") as f:
+        rows = list(csv.reader(f))
+    # DefaultExperiment 0 to 1 s, 0.01 s: the row after initialisation and 100 steps
+    assert len(rows) == 1 + 101 and rows[0][0] == "time"
+    assert [int(r[rows[0].index("steps")]) for r in rows[1:]] == list(range(101))
+    assert list((tmp_path / "tmp").iterdir()) == []
+
+
+@pytest.mark.skipif(not Path("/dev/full").exists(), reason="needs the /dev/full device")
+def test_a_report_that_cannot_be_written_is_the_checkers_failure(typed_echo_fmu, tmp_path):
+    # /dev/full opens but every write fails with ENOSPC: a full disk
+    proc = _cli("--junit", "/dev/full", "--steps", "3", typed_echo_fmu, tmpdir=tmp_path / "tmp")
+    assert proc.returncode == 3, proc.stdout[-2000:] + proc.stderr
+    assert proc.stdout.rstrip().splitlines()[-1].startswith("validate: passed: 1 file")
+    assert "the checker itself failed: cannot write the JUnit report /dev/full" in proc.stderr
+    assert "No space left on device" in proc.stderr
+    # the output CSV on a full disk: the FMU's checks pass, the checker says what failed
+    out = tmp_path / "csv"
+    out.mkdir()
+    (out / "TypedEcho.csv").symlink_to("/dev/full")
+    proc = _cli("--json", "--output-csv", out, "--steps", "3", typed_echo_fmu,
+                tmpdir=tmp_path / "tmp")
+    assert proc.returncode == 3, proc.stdout[-2000:] + proc.stderr
+    report = json.loads(proc.stdout)
+    assert report["passed"] and report["errors"] == 0
+    assert _checks(report["files"][0])["simulation"]["status"] == "pass"
+    assert "output_csv" not in report["files"][0]
+    [error] = report["tool_errors"]
+    assert "cannot write the output CSV" in error and "No space left on device" in error
+    assert "the checker itself failed: " in proc.stderr
+
+
+@pytest.mark.skipif(os.name != "posix" or os.geteuid() == 0,
+                    reason="a read-only file stops only a user who is not root")
+def test_a_read_only_junit_target_is_refused_before_the_run(typed_echo_fmu, tmp_path):
+    junit = tmp_path / "validate.xml"
+    junit.write_text("old")
+    junit.chmod(0o444)
+    proc = _cli("--junit", junit, "--steps", "3", typed_echo_fmu, tmpdir=tmp_path / "tmp")
+    assert proc.returncode == 2 and proc.stdout == ""
+    assert f"--junit {junit} cannot be written" in proc.stderr
+    assert junit.read_text() == "old"
+
+
+def test_no_temporary_folder_is_the_checkers_failure(typed_echo_fmu, tmp_path, monkeypatch,
+                                                     capsys):
+    from cosim.validate import main
+    missing = tmp_path / "no such folder"
+    monkeypatch.setattr(tempfile, "tempdir", str(missing))
+    assert main(["--steps", "2", str(typed_echo_fmu)]) == 3
+    err = capsys.readouterr().err
+    assert f"the checker itself failed: cannot make a temporary folder in {missing}" in err
+    assert "set TMPDIR" in err

@@ -21,6 +21,8 @@
  *   -DLAG_HANG_IN_DOSTEP    fmi2DoStep never returns
  *   -DLAG_SHARED_STATE      every instance works on one static state (not independent)
  *   -DLAG_NAN_LATE          the output y is NaN from t = 0.5 s on
+ *   -DLAG_DISCARD_LATE      fmi2DoStep returns fmi2Discard from t = 0.5 s on, and
+ *                           fmi2GetBooleanStatus(fmi2Terminated) says false
  *   -DLAG_NONDETERMINISTIC  each instance adds 1e-3 times its serial number to y
  *   -DLAG_KEEP_NAME_POINTER the instance keeps the instanceName pointer instead of a copy
  *   -DLAG_NULL_ENVIRONMENT  the logger gets NULL instead of the componentEnvironment
@@ -373,6 +375,9 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h,
 #ifdef LAG_ERROR_IN_DOSTEP
     return fail(inst, "fmi2DoStep: deliberate error of the LAG_ERROR_IN_DOSTEP variant");
 #endif
+#ifdef LAG_DISCARD_LATE
+    if (t >= 0.5 - 1e-9) return fmi2Discard;  /* a refused step, not the end of the run */
+#endif
 #ifdef LAG_ANY_STATE
     if (!(h > 0.0)) return fmi2OK;
 #else
@@ -417,6 +422,12 @@ fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Int
 }
 
 fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *value) {
+#ifdef LAG_DISCARD_LATE
+    if (s == fmi2Terminated && value != NULL) {  /* it does not want to end the run */
+        *value = fmi2False;
+        return fmi2OK;
+    }
+#endif
     (void)s; (void)value;
     return fail(c, "fmi2GetBooleanStatus is not supported");
 }
