@@ -48,6 +48,7 @@ import numpy as np
 
 from cosim.errors import MrCosimError, UsageError
 from cosim.fmi import STATUS_NAMES, Callbacks, free_python_fmu, instantiate_python_fmu
+from cosim.fmi import instantiate as fmi_instantiate
 from cosim.lifecycle import check_signals
 
 log = logging.getLogger("cosim")
@@ -514,11 +515,19 @@ class FmuSlave:
         self._dll = self._fmu.dll
 
         def instantiate():
-            self._fmu.instantiate(callbacks=self._callbacks.struct, loggingOn=True)
-        if self.python_fmu:  # counted: see cosim.fmi on pythonfmu at process exit
-            instantiate_python_fmu(self._dll, instantiate)
-        else:
-            instantiate()
+            fmi_instantiate(self._fmu, self._callbacks.struct, self.python_fmu)
+        try:
+            if self.python_fmu:  # counted: see cosim.fmi on pythonfmu at process exit
+                instantiate_python_fmu(self._dll, instantiate)
+            else:
+                instantiate()
+        except RuntimeError as exc:  # no instance: the FMU's own words, if it logged any
+            self._callbacks.close()
+            self._fmu.freeLibrary()
+            if self._own_unzip:
+                shutil.rmtree(self.unzip, ignore_errors=True)
+            said = " | ".join(m for _, m in self.log_tail)
+            raise CosimError(name, "fmi2Instantiate", 3, self.time, said or str(exc)) from None
         self._state = "instantiated"
         self._c = self._fmu.component
         self._in_vr = self._out_vr = None

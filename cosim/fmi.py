@@ -120,3 +120,42 @@ def free_python_fmu(dll, free_instance):
             else:
                 _python_instances.pop(dll._handle, None)
                 _release_python_state(dll)
+
+
+def resource_location(unzip_dir, python_fmu: bool = False) -> str:
+    """The ``fmuResourceLocation`` of an FMU extracted into ``unzip_dir``: the file URI of its
+    ``resources/`` folder, percent-encoded (FMI 2.0.4 §2.1.6; what fmpy passes), so that a
+    path with spaces, non-ASCII or URI-special characters (ü % # ;) reaches the FMU whole.
+
+    A pythonfmu 0.7 FMU decodes nothing but ``%20`` (its fmi2Instantiate strips ``file://``
+    and replaces ``%20`` by a space, pythonfmu/fmi2.cpp) and crashes inside fmi2Instantiate on
+    any other escape: with ``python_fmu`` it gets the path as it is, only its spaces encoded.
+    A path that holds ``%20`` itself cannot reach it: `UsageError`, naming the folder."""
+    from pathlib import Path
+
+    from cosim.errors import UsageError
+    path = Path(unzip_dir, "resources").absolute()
+    if not python_fmu:
+        return path.as_uri()
+    posix = path.as_posix()
+    if "%20" in posix:
+        raise UsageError(f"a pythonfmu FMU cannot be loaded from {path}: its path holds '%20', "
+                         "which pythonfmu reads as a space; set TMPDIR to another folder")
+    return "file:///" + posix.lstrip("/").replace(" ", "%20")
+
+
+def instantiate(fmu, callbacks, python_fmu: bool = False, logging_on: bool = True) -> None:
+    """fmi2Instantiate of an ``fmpy.fmi2.FMU2Slave`` (co-simulation) with the resource
+    location of :func:`resource_location`; ``RuntimeError`` if the FMU gives no instance."""
+    from ctypes import byref
+
+    from fmpy.fmi2 import fmi2CoSimulation, fmi2False, fmi2True
+    location = resource_location(fmu.unzipDirectory, python_fmu)
+    fmu.callbacks = callbacks
+    fmu.component = fmu.fmi2Instantiate(fmu.instanceName.encode("utf-8"), fmi2CoSimulation,
+                                        fmu.guid.encode("utf-8"), location.encode("utf-8"),
+                                        byref(callbacks), fmi2False,
+                                        fmi2True if logging_on else fmi2False)
+    if not fmu.component:
+        raise RuntimeError(f"{fmu.instanceName}: fmi2Instantiate returned no instance "
+                           f"(resources at {location})")
