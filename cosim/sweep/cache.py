@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import contextlib
 import json
+import math
 import os
 import tempfile
 from pathlib import Path
@@ -26,8 +27,26 @@ def _is_number(v) -> bool:
     return isinstance(v, (int, float)) and not isinstance(v, bool)
 
 
+#: The physical range every per-run metric lies in, in its SI unit (m/s^2, rad/s^2, m, N,
+#: m/s^1.75): RMS, peaks, VDV, MTVV and travel are magnitudes (>= 0), and a body that
+#: accelerates at 1e9 m/s^2 or a tyre load of 1e9 N is no car's; a crest factor (peak over
+#: RMS) is at least 1.
+METRIC_RANGE = (0.0, 1e9)
+CREST_MIN = 1.0 - 1e-9
+
+
+def _metric_problem(name: str, value) -> Optional[str]:
+    if not _is_number(value) or not math.isfinite(value):
+        return f"its metric {name!r} is {value!r}, not a finite number"
+    low, high = (CREST_MIN, METRIC_RANGE[1]) if "crest" in name else METRIC_RANGE
+    if not low <= value < high:
+        return (f"its metric {name!r} is {value!r}, outside its physical range "
+                f"[{low:g}, {high:g})")
+    return None
+
+
 def record_problem(record, key: str, system_sha: Optional[str] = None,
-                   complete: bool = False) -> Optional[str]:
+                   complete: bool = False, spec: Optional[dict] = None) -> Optional[str]:
     """Why ``record`` is not the cache record of run ``key`` (None when it is one).
 
     A record is a JSON object with ``key`` (the run's key, also its file name), ``status``
@@ -36,7 +55,11 @@ def record_problem(record, key: str, system_sha: Optional[str] = None,
     null, ``worker`` a string or null where present. With ``system_sha`` its
     ``system_sha256`` must be that; with ``complete``, ``params`` must hold every run
     field and an "ok" record every metric of the table (`cosim.sweep.spec.METRIC_NAMES`: the
-    paper's and the ISO 2631-1 figures; a record from before the latter is computed again).
+    paper's and the ISO 2631-1 figures; a record from before the latter is computed again),
+    each a finite number inside its physical range (`METRIC_RANGE`), and a positive
+    ``wall_time_s``. With ``spec`` (the run's), its ``params`` must be that run
+    (`cosim.sweep.spec.canonical`): a record whose key matches but whose content does not
+    is not trusted.
     """
     if not isinstance(record, dict):
         kind = {list: "an array", str: "a string", bool: "a boolean", type(None): "null"}.get(
@@ -71,6 +94,26 @@ def record_problem(record, key: str, system_sha: Optional[str] = None,
         missing = [m for m in METRIC_NAMES if m not in metrics]
         if status == "ok" and missing:
             return f"an 'ok' record without the metrics {', '.join(missing)}"
+        if status == "ok":
+            for name, value in metrics.items():
+                problem = _metric_problem(name, value)
+                if problem:
+                    return problem
+        wall = record.get("wall_time_s")
+        if not _is_number(wall) or not math.isfinite(wall) or wall <= 0:
+            return f"its wall_time_s is {wall!r}, not a positive number of seconds"
+    if spec is not None:
+        from cosim.sweep.spec import canonical
+        try:
+            same = canonical(params) == canonical(spec)
+        except Exception as exc:  # params that are no run at all
+            return f"its params are not a run ({type(exc).__name__}: {exc})"
+        if not same:
+            theirs, ours = canonical(params), canonical(spec)
+            diff = sorted(k for k in set(theirs) | set(ours) if theirs.get(k) != ours.get(k))
+            return (f"its params are another run's (they differ in {', '.join(diff)}: "
+                    + ", ".join(f"{k} {theirs.get(k)!r} instead of {ours.get(k)!r}"
+                                for k in diff[:3]) + ")")
     return None
 
 
@@ -88,7 +131,7 @@ class Cache:
         return self.dir / f"{key}.json"
 
     def read(self, key: str, system_sha: Optional[str] = None,
-             complete: bool = False) -> tuple:
+             complete: bool = False, spec: Optional[dict] = None) -> tuple:
         """``(record, None)``, ``(None, None)`` when there is no record, or ``(None, why)``
         for a file that is not a record of this run (see `record_problem`)."""
         try:
@@ -101,7 +144,7 @@ class Cache:
             record = json.loads(text)
         except ValueError as exc:
             return None, f"is not valid JSON ({exc})"
-        problem = record_problem(record, key, system_sha, complete)
+        problem = record_problem(record, key, system_sha, complete, spec)
         return (None, f"is not a record of this run: {problem}") if problem else (record, None)
 
     def get(self, key: str) -> Optional[dict]:

@@ -165,8 +165,8 @@ def _cmd_sweep(args) -> int:
         n_cached = 0
         if (out / CACHE_DIR).is_dir():
             cache = Cache(out)
-            for key in dict.fromkeys(run_key(r, sha) for r in runs):
-                rec, problem = cache.read(key, sha, complete=True)
+            for key, spec in {run_key(r, sha): r for r in runs}.items():
+                rec, problem = cache.read(key, sha, complete=True, spec=spec)
                 n_cached += rec is not None
                 if problem:
                     print(f"mr-cosim sweep: warning: {cache.path(key)} {problem}; the run "

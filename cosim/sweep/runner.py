@@ -112,7 +112,7 @@ def _run_sweep(runs, system, out_dir, workers, scheduler, client, retry_failed, 
         if key in records or key in queued:
             continue
         queued.add(key)
-        rec, problem = cache.read(key, sha, complete=True)
+        rec, problem = cache.read(key, sha, complete=True, spec=spec)
         if problem:
             bad_records.append(f"{cache.path(key)} {problem}; the run is computed again")
             log.info("%s", bad_records[-1])
@@ -141,9 +141,9 @@ def _run_sweep(runs, system, out_dir, workers, scheduler, client, retry_failed, 
         interrupt = exc
     n_submitted = batch.n_submitted
     if interrupted:  # a record may have reached the cache just before the interrupt
-        for key in dict.fromkeys(keys):
+        for key, spec in dict(zip(keys, runs)).items():
             if key not in records:
-                rec, _ = cache.read(key, sha, complete=True)
+                rec, _ = cache.read(key, sha, complete=True, spec=spec)
                 if rec is not None:
                     records[key] = rec
     rows = [table_row(records[k], columns) for k in dict.fromkeys(keys) if k in records]

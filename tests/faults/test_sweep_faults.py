@@ -91,6 +91,19 @@ BAD_RECORDS = {  # what a cache file holds instead of a record -> what the warni
     "a status of its own": (lambda rec: {**rec, "status": "fine"},
                             "its status is 'fine', not 'ok' or 'failed'"),
     "not JSON": ('{"key": "torn", "sta', "is not valid JSON"),
+    # a key that matches, a content that does not (before: all five were used as they were)
+    "another seed's params": (lambda rec: {**rec, "params": {**rec["params"], "seed": 99}},
+                              "its params are another run's (they differ in seed: seed 99"),
+    "a negative duration": (lambda rec: {**rec, "params": {**rec["params"], "duration": -7}},
+                            "its params are not a run (UsageError: duration must be a "
+                            "number > 0 but was -7)"),
+    "a negative RMS": (lambda rec: {**rec, "metrics": {**rec["metrics"], "body_acc_rms": -5}},
+                       "its metric 'body_acc_rms' is -5, outside its physical range [0, 1e+09)"),
+    "an RMS of 1e308": (lambda rec: {**rec, "metrics": {**rec["metrics"],
+                                                       "body_acc_rms": 1e308}},
+                        "its metric 'body_acc_rms' is 1e+308, outside its physical range"),
+    "a negative wall time": (lambda rec: {**rec, "wall_time_s": -1},
+                             "its wall_time_s is -1, not a positive number of seconds"),
 }
 
 
