@@ -244,11 +244,12 @@ class ErrorLatch:
         return True
 
     def guard(self, key: str, action: Callable[[], None]) -> bool:
-        """Run ``action``; a ``ValueError`` becomes a reported error instead of an exception."""
+        """Run ``action``; a ``ValueError``, ``TypeError`` or ``ArithmeticError`` (an
+        overflow) becomes a reported error instead of an exception."""
         try:
             action()
-        except (ValueError, TypeError) as exc:
-            self.report(key, str(exc))
+        except (ValueError, TypeError, ArithmeticError) as exc:  # an overflow too: never
+            self.report(key, str(exc) or type(exc).__name__)  # fmi2Fatal from an exception
             return False
         self.clear(key)
         return True

@@ -22,6 +22,7 @@ import math
 from operator import itemgetter
 
 from pythonfmu import DefaultExperiment, Fmi2Slave
+from pythonfmu.enums import Fmi2Status
 
 from controller_fmu import control_laws as laws
 from controller_fmu import observer as obs
@@ -159,6 +160,9 @@ _V_US = _inputs(*(f"v_us_{c}" for c in CORNERS))
 _DEFL_RATE = _inputs(*(f"defl_rate_{c}" for c in CORNERS))
 _THETA, _PHI = _IN["theta"], _IN["phi"]
 _floor = math.floor
+#: Samples one fmi2DoStep takes at most; a sample_period that would need more in one
+#: communication step is refused (an endless loop otherwise: 1e-300 s gives 1e297 samples)
+MAX_SAMPLES_PER_STEP = 1_000_000
 
 
 class SuspensionController(Fmi2Slave):
@@ -281,7 +285,14 @@ class SuspensionController(Fmi2Slave):
         if self._errors.refuse_step(current_time, step_size):
             return False
         # sample instants t0 + k*T in (t, t + h]; the tolerance absorbs rounding of t + h
-        last = _floor((current_time + step_size - self._t0) / self._period + 1e-9)
+        ratio = (current_time + step_size - self._t0) / self._period + 1e-9
+        if not ratio - self._samples <= MAX_SAMPLES_PER_STEP:  # also inf and NaN
+            self.log(f"fmi2DoStep at t={current_time!r} s: sample_period = {self._period!r} s "
+                     f"would take {ratio - self._samples:.6g} samples in a step of "
+                     f"{step_size!r} s; at most 1e+06 are taken in one step (a larger "
+                     "sample_period, or a smaller step)", Fmi2Status.error)
+            return False  # fmi2Discard, the state as it was: both twins
+        last = _floor(ratio)
         samples = self._samples
         while samples < last:
             samples += 1

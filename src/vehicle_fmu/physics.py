@@ -255,8 +255,22 @@ def discretize_zoh(A: np.ndarray, B: np.ndarray, h: float):
     big = np.zeros((n + m, n + m))
     big[:n, :n] = A
     big[:n, n:] = B
-    e = expm(big * h)
+    scaled = big * h
+    # a plant so stiff for this step that [[A, B], [0, 0]] h needs more than 50 squarings
+    # (sprung_mass = 1e-300, say) has no meaningful exponential: both twins refuse it, with
+    # the same words (vehicle_plant.c), rather than return what rounding makes of it
+    norm = float(np.max(np.sum(np.abs(scaled), axis=0)))
+    e = expm(scaled) if norm <= EXPM_NORM_LIMIT else scaled * np.nan
+    if not np.all(np.isfinite(e)):
+        raise ValueError(f"cannot discretise the plant for the step size {h!r} s: the matrix "
+                         "exponential of [[A, B], [0, 0]] h is not finite, or the 1-norm of "
+                         "that matrix is above 6.05e+15 (check the parameters)")
     return e[:n, :n].copy(), e[:n, n:].copy()
+
+
+#: The largest 1-norm of [[A, B], [0, 0]] h whose exponential is taken: theta_13 * 2**50
+#: (Higham's scaling and squaring then squares at most 50 times)
+EXPM_NORM_LIMIT = 5.371920351148152 * 2.0 ** 50
 
 
 class PlantModel:

@@ -8,6 +8,7 @@ from dataclasses import fields
 
 import numpy as np
 from pythonfmu import DefaultExperiment, Fmi2Slave
+from pythonfmu.enums import Fmi2Status
 
 from vehicle_fmu import physics
 from vehicle_fmu._fmi import ErrorLatch, Var, check_finite, declare, install_fast_real_io
@@ -163,7 +164,11 @@ class VehiclePlant(Fmi2Slave):
     def do_step(self, current_time, step_size):
         if self._errors.refuse_step(current_time, step_size):
             return False
-        self._model.step(step_size)
+        try:
+            self._model.step(step_size)
+        except ValueError as exc:  # a step size the parameters cannot be discretised for
+            self.log(f"{exc}", Fmi2Status.error)
+            return False  # fmi2Discard, the state as it was: both twins
         self._stale = True
         return True
 

@@ -54,6 +54,8 @@
 #define PI 3.141592653589793 /* math.pi, the same double */
 #define N_CH 7               /* observer channels: heave, pitch, roll, wheels FL, FR, RL, RR */
 #define N_OUT 18
+/* samples one fmi2DoStep takes at most (suspension_controller.py MAX_SAMPLES_PER_STEP) */
+#define MAX_SAMPLES_PER_STEP 1000000.0
 
 enum { PASSIVE = 0, SKYHOOK = 1, COMBINED = 2, GROUNDHOOK = 3, HYBRID = 4 };
 
@@ -599,15 +601,16 @@ mr_status mr_model_exit_initialization(mr_instance *m) {
 mr_status mr_model_do_step(mr_instance *m, double t, double h) {
     controller_state *s = (controller_state *)m->state;
     /* sample instants t0 + k*T in (t, t + h]; the tolerance absorbs rounding of t + h */
-    const double last = floor((t + h - s->t0) / s->d.period + 1e-9);
-    if (last != last) { /* math.floor raises */
-        mr_log(m, MR_ERROR, "cannot convert float NaN to integer");
-        return MR_ERROR;
+    const double ratio = (t + h - s->t0) / s->d.period + 1e-9;
+    if (!(ratio - (double)s->samples <= MAX_SAMPLES_PER_STEP)) { /* also inf and NaN */
+        char bt[32], bp[32], bh[32];
+        mr_log(m, MR_ERROR, "fmi2DoStep at t=%s s: sample_period = %s s would take %.6g "
+               "samples in a step of %s s; at most 1e+06 are taken in one step (a larger "
+               "sample_period, or a smaller step)", mr_repr(bt, t), mr_repr(bp, s->d.period),
+               ratio - (double)s->samples, mr_repr(bh, h));
+        return MR_DISCARD; /* the state as it was: both twins */
     }
-    if (isinf(last)) {
-        mr_log(m, MR_ERROR, "cannot convert float infinity to integer");
-        return MR_ERROR;
-    }
+    const double last = floor(ratio);
     while ((double)s->samples < last) {
         s->samples += 1;
         take_sample(m, s);

@@ -337,6 +337,9 @@ static int expm(big_matrix a)
     return 0;
 }
 
+/* physics.EXPM_NORM_LIMIT: theta_13 * 2**50 */
+#define EXPM_NORM_LIMIT (5.371920351148152 * 1125899906842624.0)
+
 /* physics.discretize_zoh: Phi, Gamma of step h into s->Phi, s->Gamma. Returns 0 or -1. */
 static int discretize(plant_state *s, double h)
 {
@@ -350,6 +353,14 @@ static int discretize(plant_state *s, double h)
             e[i][j] = s->A[i][j] * h;
         for (j = 0; j < N_INPUT; j++)
             e[i][N_STATE + j] = s->B[i][j] * h;
+    }
+    /* physics.EXPM_NORM_LIMIT: no exponential past 50 squarings, in both twins */
+    for (j = 0; j < N_BIG; j++) {
+        double col = 0.0;
+        for (i = 0; i < N_BIG; i++)
+            col += fabs(e[i][j]);
+        if (!(col <= EXPM_NORM_LIMIT))
+            return -1;
     }
     if (expm(e) != 0)
         return -1;
@@ -413,9 +424,9 @@ mr_status mr_model_do_step(mr_instance *m, double t, double h)
         if (discretize(s, h) != 0) {
             char buf[32];
             mr_log(m, MR_ERROR, "cannot discretise the plant for the step size %s s: the "
-                   "matrix exponential of [[A, B], [0, 0]] h is not finite (check the "
-                   "parameters)", mr_repr(buf, h));
-            return MR_ERROR;
+                   "matrix exponential of [[A, B], [0, 0]] h is not finite, or the 1-norm of "
+                   "that matrix is above 6.05e+15 (check the parameters)", mr_repr(buf, h));
+            return MR_DISCARD; /* the state as it was: both twins */
         }
     }
     for (i = 0; i < N_STATE; i++) {  /* x = Phi x + Gamma u */
