@@ -527,7 +527,6 @@ class Instance:
 
     def instantiate(self) -> str:
         from fmpy.fmi2 import fmi2CoSimulation, fmi2False, fmi2True
-        from pathlib import Path
         if not self.loaded:
             self.load()
         self.key, self.struct = _LOG.callbacks(self)
@@ -535,7 +534,12 @@ class Instance:
         # a buffer of our own, overwritten after the call: an FMU that keeps the pointer
         # instead of copying the string logs "????" later (FMI 2.0.4 §2.1.2)
         self.name_buffer = ctypes.create_string_buffer(self.name.encode())
-        resources = Path(self.ctx.unzip, "resources").as_uri()
+        # a percent-encoded file URI; a pythonfmu FMU, which decodes nothing but %20 and
+        # crashes on any other escape, gets its path with only the spaces encoded (the
+        # master does the same: cosim.fmi.resource_location)
+        from cosim.fmi import resource_location
+        resources = resource_location(
+            self.ctx.unzip, (self.ctx.md.generationTool or "").startswith("PythonFMU"))
         self.ctx.doing(f"fmi2Instantiate({self.name!r})")
         mark = self.n_logged
         component = self.slave.fmi2Instantiate(

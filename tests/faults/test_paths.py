@@ -50,3 +50,18 @@ def test_a_folder_pythonfmu_cannot_read_is_refused_by_name(tmp_path):
     from cosim.fmi import resource_location
     with pytest.raises(UsageError, match=r"holds '%20', which pythonfmu reads as a space"):
         resource_location(tmp_path / "a%20b", python_fmu=True)
+
+
+@pytest.mark.fmu
+@pytest.mark.subprocess
+def test_validate_checks_our_fmus_in_folders_with_any_characters(native_fmus, tmp_path):
+    # before: validate reported our own MRDamper.fmu as crashing with such a TMPDIR
+    tmp = tmp_path / f"tmp {NAME}"
+    tmp.mkdir()
+    env = {**os.environ, "TMPDIR": str(tmp)}
+    proc = subprocess.run([sys.executable, "-m", "cosim.cli", "validate", "--json",
+                           str(native_fmus / "MRDamper.fmu"),
+                           str(native_fmus / "native" / "MRDamper.fmu")],
+                          capture_output=True, text=True, timeout=600, env=env)
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr
+    assert list(tmp.iterdir()) == []
