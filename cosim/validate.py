@@ -157,7 +157,7 @@ _STATIC: Dict[str, Tuple[str, str]] = {
         "dependencies and as many entries, in InitialUnknowns only \"dependent\" or "
         "\"constant\""),
     "dependencies on parameters": (
-        "warning", "FMI 2.0.4 §2.2.8 (fmi2VariableDependency.xsd), Outputs and Derivatives: "
+        "info", "FMI 2.0.4 §2.2.8 (fmi2VariableDependency.xsd), Outputs and Derivatives: "
         "\"Dependency of scalar Unknown from Knowns in Continuous-Time and Event Mode "
         "(ModelExchange), and at Communication Points (CoSimulation) ... The Knowns are "
         "\"inputs\", \"continuous states\" and \"independent variable\"\"; a parameter is "

@@ -153,7 +153,7 @@ def test_every_check_has_a_severity_and_a_reference_to_the_standard():
     ("self-termination", "info", "§4.2.3"),
     # §2.2.8: the Knowns of Outputs and Derivatives are inputs, continuous states and the
     # independent variable; a parameter is none, but constant while the FMU steps
-    ("dependencies on parameters", "warning", "§2.2.8"),
+    ("dependencies on parameters", "info", "§2.2.8"),
     # §2.2.7 tables of allowed causality/variability/initial
     ("causality and variability", "error", "§2.2.7"),
     ("start values", "error", "§2.2.7"),
@@ -1202,7 +1202,8 @@ def test_a_parameter_among_the_dependencies(typed_echo_fmu, tmp_path, private_tm
     assert "y on gain" in deps["message"]
     assert _checks(entry)["model structure"]["status"] == "pass"
     # Outputs: the Knowns are inputs, continuous states and the independent variable
-    # (fmi2VariableDependency.xsd): gain there is a warning, not an error
+    # (fmi2VariableDependency.xsd): gain there is information (fmuCheck and fmpy accept
+    # it, and a parameter is constant while the FMU steps), neither an error nor a warning
     with zipfile.ZipFile(typed_echo_fmu) as z:
         entries = {n: z.read(n) for n in z.namelist()}
     xml = entries["modelDescription.xml"].decode()
@@ -1216,8 +1217,8 @@ def test_a_parameter_among_the_dependencies(typed_echo_fmu, tmp_path, private_tm
         for n, data in entries.items():
             z.writestr(n, data)
     entry = validate([changed], experiment=Experiment(steps=3))["files"][0]
-    assert _failed(entry, "error") == {}
-    assert set(_failed(entry, "warning")) == {"dependencies on parameters"}
+    assert _failed(entry, "error") == {} and _failed(entry, "warning") == {}
+    assert "dependencies on parameters" in _failed(entry, "info")
     assert "Outputs/Unknown 'y'" in _checks(entry)["dependencies on parameters"]["message"]
     assert "depends on gain (parameter)" in \
         _checks(entry)["dependencies on parameters"]["message"]
