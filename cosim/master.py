@@ -114,7 +114,9 @@ class RunSettings:
     extrapolation: str
     output_interval: float  # [s]
     order: tuple
-    parameters: dict = field(default_factory=dict)  # overrides "component.variable" -> value
+    #: the overrides, ``"component.variable" -> value`` typed as the FMU takes it (3.0, not
+    #: the text "3" of --set), an Enumeration as given (its item's name or value)
+    parameters: dict = field(default_factory=dict)
     inputs: dict = field(default_factory=dict)  # what fed the system inputs (describe())
     replaced: dict = field(default_factory=dict)  # component -> FMU path put in its place
     #: every value set before initialisation, typed as the FMU takes it (the parameter
@@ -564,7 +566,8 @@ class Execution:
             algorithm=self.algorithm, extrapolation=self.extrapolation,
             output_interval=self.every * self.step, order=tuple(names_order),
             replaced={k: str(v) for k, v in self.replace.items()},
-            parameters={"{}.{}".format(*_parameter_key(k)): v for k, v in overrides.items()},
+            parameters={"{}.{}".format(*_parameter_key(k)): self._typed(k, v, start_values)
+                        for k, v in overrides.items()},
             inputs=inputs.describe() if inputs is not None else {},
             values_set={f"{c}.{v}": value for c, given in start_values.items()
                         for v, value in given.items()},
@@ -572,6 +575,13 @@ class Execution:
             order_from="given" if order else "feedthrough")
         return self._run(names_order, start_values, inputs, record, list(observers), out_dir,
                          settings, progress, timed)
+
+    def _typed(self, key, given, start_values):
+        """An override for summary.json: as the FMU takes it, an Enumeration as given."""
+        element, name = _parameter_key(key)
+        if self.variables[element][name].type == "Enumeration":
+            return given
+        return start_values[element][name]
 
     def _type_of(self, key) -> str:
         """The FMI type of a connection's source (a system input is Real)."""

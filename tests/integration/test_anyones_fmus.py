@@ -351,9 +351,15 @@ def test_mr_cosim_run_ends_with_0_on_a_self_termination(typed_echo_fmu, python_f
                                                         tmp_path):
     ssp = stopping_ssp(tmp_path, typed_echo_fmu, python_foreign_fmus)
     proc = subprocess.run([sys.executable, "-m", "cosim.cli", "run", "--system", str(ssp),
-                           "--duration", "2", "--step", "0.1", "--out", str(tmp_path / "o")],
+                           "--duration", "2", "--step", "0.1", "--out", str(tmp_path / "o"),
+                           "--set", "echo.gain=4"],
                           capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
+    summary = json.loads((tmp_path / "o" / "summary.json").read_text())
+    # typed: the number 4.0, not the text "4" of --set; on top of the default (inline) set
+    assert summary["settings"]["parameters"] == {"echo.gain": 4.0}
+    assert summary["settings"]["values_set"] == {"source.rate": RATE, "echo.gain": 4.0}
+    assert summary["settings"]["scenario"] == "nominal"
     assert "echo ended the simulation at t=0.8 s" in proc.stderr
     assert "keep their start values: echo.bias = 0.25" in proc.stderr
     assert "Traceback" not in proc.stderr
