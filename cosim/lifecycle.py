@@ -43,7 +43,7 @@ from typing import Iterator, Optional
 
 from cosim.errors import MrCosimError
 
-__all__ = ["Interrupted", "deferred_signals", "pending_signal", "check_signals",
+__all__ = ["Interrupted", "deferred_signals", "note_signal", "pending_signal", "check_signals",
            "exit_code", "temporary_directory", "make_temporary_directory", "remove_stale_folders", "OutputFolder",
            "OutputFolderBusy", "os_error_message", "PREFIX"]
 
@@ -104,6 +104,14 @@ def deferred_signals() -> Iterator[None]:
                     signal.signal(s, handler)
                 _state["previous"] = {}
                 _state["pending"] = None  # looked at inside the block, or not at all
+
+
+def note_signal(signum: int) -> None:
+    """Note ``signum`` as if it had come inside the block: a signal that came before it,
+    recorded by the caller's own handler (``cosim.cli``: while the modules were imported),
+    handed over without a gap. Ignored outside a block (nothing would look at it)."""
+    if _state["depth"] and _state["pending"] is None:
+        _state["pending"] = int(signum)
 
 
 def pending_signal() -> Optional[int]:

@@ -106,3 +106,59 @@ def test_other_commands_stop_cleanly_too(system_ssp, fmu_dir, tmp_path, own_tmp,
         if delivered >= 3:
             break
     assert delivered, "the command always finished before the signal"
+
+
+def _first_second_args(command, system_ssp, fmu_dir, out):
+    return {"modes": ["modes"],
+            "run": ["run", "--system", system_ssp, "--duration", 1.0, "--no-plot",
+                    "--no-progress", "--out", out],
+            "validate": ["validate", fmu_dir / "SuspensionController.fmu"],
+            "sweep": ["sweep", "--system", system_ssp, "--workers", 1, "--seeds", 2,
+                      "--duration", 0.2, "--no-plots", "--no-progress", "--out", out],
+            }[command]
+
+
+def _signal_in_the_first_second(args, signum, rng_seed, tmpdir):
+    """One child: wait for its handler (the event), then the signal at a random moment
+    within the next second; its stdout is held full (conftest.HeldStdout), so whatever the
+    moment, the child is still there to get it."""
+    import os
+    from conftest import HeldStdout, wait_for_handler
+    rng = random.Random(rng_seed)
+    held = HeldStdout()
+    child = mr_cosim(*args, tmpdir=tmpdir, stdout=held.write_fd)
+    held.started()
+    try:
+        wait_for_handler(child)
+        time.sleep(rng.uniform(0.0, 1.0))
+        alive = child.poll() is None
+        child.send_signal(signum)
+    finally:
+        held.release()
+        _, err = child.communicate(timeout=300)
+    code = child.returncode
+    # ended by the signal's default action (after cosim.cli's main returned, while Python
+    # shut down): a shell shows 128 + the signal, as it does for our own exit code
+    return alive, (128 - code if code < 0 else code), err, held.text()
+
+
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
+@pytest.mark.parametrize("command", ["modes", "run", "validate", "sweep"])
+def test_a_signal_in_the_first_second_stops_every_command_60_times(
+        system_ssp, fmu_dir, tmp_path, own_tmp, command, signum):
+    """Before: a signal while Python imported the command's modules was dropped (``modes``
+    exited 0 in 6 of 150 tries) or the handler failed inside that import ("ImportError:
+    cannot import name 'Interrupted' from partially initialized module
+    'cosim.lifecycle'", exit 1). The moment is drawn after the child has installed its
+    handler (cosim.cli's first line): before that Python's own start runs with the default
+    dispositions (docs/faults.md says what happens then)."""
+    from concurrent.futures import ThreadPoolExecutor
+    jobs = [(_first_second_args(command, system_ssp, fmu_dir, tmp_path / f"o{i}"), signum,
+             f"{command}{signum}{i}", own_tmp) for i in range(60)]
+    with ThreadPoolExecutor(8) as pool:
+        outcomes = list(pool.map(lambda job: _signal_in_the_first_second(*job), jobs))
+    wrong = [(i, code, err[-400:]) for i, (alive, code, err, _) in enumerate(outcomes)
+             if code != 128 + signum or "Traceback" in err or "internal error" in err]
+    assert not wrong, wrong
+    assert all(alive for alive, *_ in outcomes), "a child ended before its signal"
+    assert list(own_tmp.iterdir()) == [], "a temporary folder was left behind"
