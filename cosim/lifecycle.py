@@ -23,7 +23,10 @@ An output folder belongs to one run at a time
 ---------------------------------------------
 `OutputFolder` takes an exclusive lock (``flock``, released by the operating system when the
 process ends, however it ends) on ``<folder>/.mr-cosim.lock``, which names the holder; a
-second run into the same folder is refused with that name.
+second run into the same folder is refused with that name. Every command that writes a
+folder takes it (run, compare, sweep, inverse; export-system on the folder of its FMU). The
+lock file is opened without following a link: a symbolic link, a hard link or anything but
+a regular file in its place is refused (`OutputFolderRefused`, a `UsageError`: exit 2).
 """
 from __future__ import annotations
 
@@ -41,11 +44,11 @@ import time
 from pathlib import Path
 from typing import Iterator, Optional
 
-from cosim.errors import MrCosimError
+from cosim.errors import MrCosimError, UsageError
 
 __all__ = ["Interrupted", "deferred_signals", "note_signal", "pending_signal", "check_signals",
            "exit_code", "temporary_directory", "make_temporary_directory", "remove_stale_folders", "OutputFolder",
-           "OutputFolderBusy", "os_error_message", "PREFIX"]
+           "OutputFolderBusy", "OutputFolderRefused", "write_whole", "os_error_message", "PREFIX"]
 
 #: Every temporary folder of the package starts with this.
 PREFIX = "mrsc_"
@@ -204,6 +207,29 @@ class OutputFolderBusy(MrCosimError, RuntimeError):
     """Another process holds the output folder."""
 
 
+class OutputFolderRefused(UsageError):
+    """The output folder cannot be used as it is (its lock file is a link, a folder...)."""
+
+
+def write_whole(path, text: str) -> Path:
+    """Write ``text`` to ``path`` whole or not at all: a temporary file in the same folder,
+    then a rename; on an error (a full disk) the temporary file is removed and the error
+    raised, and ``path`` is as it was."""
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            f.write(text)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
+    return path
+
+
 def os_error_message(exc: OSError, what: str = "", hint: str = "") -> str:
     """One line for an operating-system error: what failed, the path, and what to do."""
     path = exc.filename or ""
@@ -256,8 +282,7 @@ class OutputFolder:
         if not os.access(self.path, os.W_OK | os.X_OK):
             raise PermissionError(errno.EACCES, "the output folder is not writable",
                                   str(self.path))
-        lock = self.path / self.LOCK
-        fh = open(lock, "a+")
+        fh = self._open_lock(self.path / self.LOCK)
         try:
             import fcntl
         except ImportError:  # pragma: no cover - Windows: no lock, as before
@@ -286,6 +311,40 @@ class OutputFolder:
         self._key = key
         self._held[key] = 1
         return self.path
+
+    def _open_lock(self, lock: Path):
+        """The lock file, opened without following a link (``O_NOFOLLOW``): a symbolic link
+        or anything but a regular file of one link in its place is refused, named (a lock
+        that followed it would empty what it points to)."""
+        flags = os.O_RDWR | os.O_CREAT | getattr(os, "O_NOFOLLOW", 0) | \
+            getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_CLOEXEC", 0)
+        what = None
+        try:
+            fd = os.open(lock, flags, 0o644)
+        except OSError as exc:
+            if exc.errno not in (errno.ELOOP, errno.EISDIR, errno.ENXIO, errno.EMLINK):
+                raise
+            fd = None
+            what = "a symbolic link" if lock.is_symlink() else \
+                "a folder" if lock.is_dir() else "not a regular file"
+        if fd is not None:
+            import stat
+            info = os.fstat(fd)
+            if not stat.S_ISREG(info.st_mode):
+                what = "not a regular file"
+            elif info.st_nlink != 1:
+                what = f"a regular file with {info.st_nlink} hard links"
+            if what is not None:
+                os.close(fd)
+        if what is not None:
+            target = f" (to {os.readlink(lock)})" if lock.is_symlink() else ""
+            raise OutputFolderRefused(
+                f"the lock file {lock} of the output folder {self.path} is {what}{target}; "
+                f"mr-cosim writes its own regular file there: remove {lock.name} or choose "
+                "another folder")
+        if hasattr(os, "set_blocking"):
+            os.set_blocking(fd, True)
+        return os.fdopen(fd, "r+")
 
     def __exit__(self, *exc) -> None:
         self._held[self._key] -= 1

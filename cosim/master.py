@@ -34,7 +34,7 @@ from cosim.algorithm import (ALGORITHMS, CosimError, FmuSlave, Route, SystemInpu
                              run_steps)
 from cosim.errors import UsageError
 from cosim.lifecycle import (Interrupted, OutputFolder, check_signals, deferred_signals,
-                             os_error_message, temporary_directory)
+                             os_error_message, temporary_directory, write_whole)
 from cosim.observers import (CsvRecorder, EnvelopeObserver, MemoryRecorder, ProgressObserver,
                              read_result_csv)
 from cosim.params import ParameterError, positive
@@ -137,7 +137,9 @@ class RunResult:
     #: the FMUs), init_s (initialisation), step_s (the steps), close_s; wall_time_s is the
     #: whole call of run(), their sum
     timing: dict = field(default_factory=dict)
-    status: str = "ok"  # "ok", "terminated" (an FMU ended it), "failed" or "interrupted"
+    #: "ok", "terminated" (an FMU ended it), "failed", "interrupted" or "diverged" (a
+    #: recorded value left the physical range, `divergence`; the series are kept)
+    status: str = "ok"
     error: Optional[str] = None
     time_reached: Optional[float] = None  # [s] the last communication point completed
     csv_path: Optional[Path] = None
@@ -152,6 +154,11 @@ class RunResult:
     #: ``time``: the last communication point completed, ``last_successful_time``: what
     #: the FMU reports, ``message``)
     ended_by: Optional[dict] = None
+    #: metrics that could not be computed (they are None): ``{name: reason}``
+    metric_errors: dict = field(default_factory=dict)
+    #: status "diverged": where a recorded value first left the physical range
+    #: (`divergence`): ``signal``, ``time``, ``value``, ``message``
+    diverged: Optional[dict] = None
     _data: Optional[dict] = None
 
     def data(self) -> dict:
@@ -190,12 +197,60 @@ class RunResult:
         its value (``{"metrics.body_acc_rms": "inf"}``)."""
         return strict_json({
             "status": self.status, "error": self.error, "time_reached": self.time_reached,
-            "ended_by": self.ended_by,
+            "ended_by": self.ended_by, "diverged": self.diverged,
             "settings": _jsonable(asdict(self.settings)), "metrics": self.metrics,
+            "metric_errors": self.metric_errors,
             "n_steps": self.n_steps, "wall_time_s": self.wall_time_s,
             "timing": self.timing, "loop": self.loop, "units": self.units,
             "real_time_factor": (self.settings.duration / self.wall_time_s
                                  if self.wall_time_s > 0 else None)})
+
+
+#: The physical range of a run's recorded values: finite, and at most this in magnitude
+#: (in the FMUs' own units). Nothing of the car comes near it (its forces are below 1e5 N,
+#: its accelerations below 1e3 m/s^2); a value beyond it is an unstable exchange or
+#: integration growing without bound, on its way to inf and NaN.
+DIVERGED_MAGNITUDE = 1e12
+
+
+class Diverged(CosimError):
+    """The run's values left the physical range (`divergence`); ``result`` holds what was
+    recorded, every series and the metrics that could be computed."""
+
+    def __init__(self, message: str, time: Optional[float] = None):
+        super().__init__(message)
+        self.time = time
+
+
+def divergence(display: Optional[dict], bound: float = DIVERGED_MAGNITUDE) -> Optional[dict]:
+    """Where a recorded signal first left the physical range (not finite, or larger than
+    ``bound`` in magnitude), from the run's envelope (``RunResult.display``); None when
+    every value stayed inside."""
+    if not display or "time" not in display:
+        return None
+    times = np.asarray(display["time"], dtype=float)
+    first = None
+    for name, pair in display.items():
+        if name == "time":
+            continue
+        lo, hi = (np.asarray(x, dtype=float) for x in pair)
+        bad = ~np.isfinite(lo) | ~np.isfinite(hi) | (np.abs(lo) > bound) | (np.abs(hi) > bound)
+        if bad.any():
+            i = int(np.argmax(bad))
+            value = lo[i] if not np.isfinite(lo[i]) or abs(lo[i]) > bound else hi[i]
+            if first is None or times[i] < first["time"]:
+                first = {"signal": name, "time": float(times[i]), "value": repr(float(value))}
+    if first is not None:
+        first["message"] = (f"the run diverged: {first['signal']} reached {first['value']} "
+                            f"in the bin from t={first['time']:.6g} s (the physical range: "
+                            f"finite and at most {bound:g} in magnitude)")
+    return first
+
+
+def write_summary(out_dir, result: "RunResult") -> Path:
+    """``out_dir/summary.json``, whole or not at all (`cosim.lifecycle.write_whole`)."""
+    return write_whole(Path(out_dir) / "summary.json",
+                       json.dumps(result.summary(), indent=2, allow_nan=False) + "\n")
 
 
 def finite_only(obj, path: str = "", found: Optional[dict] = None):
@@ -357,17 +412,26 @@ def run_guarded(out_dir, work, command: str = "mr-cosim run"):
             return work()
         with OutputFolder(out_dir, command=command):
             summary = Path(out_dir) / "summary.json"
-            with contextlib.suppress(FileNotFoundError):
-                summary.unlink()
+            for old in run_files(out_dir):  # an earlier run's: never beside this one's
+                with contextlib.suppress(FileNotFoundError):
+                    old.unlink()
             try:
                 return work()
             except Exception as exc:
-                if not summary.exists():  # refused before it started
+                if getattr(exc, "result", None) is None:  # refused before it started
                     with contextlib.suppress(OSError):
-                        summary.write_text(json.dumps(
+                        write_whole(summary, json.dumps(
                             {"status": "refused", "error": str(exc)}, indent=2,
                             allow_nan=False) + "\n")
                 raise
+
+
+def run_files(out_dir) -> list:
+    """The files a run writes in its folder (``summary.json``, ``timeseries.csv``, the
+    figure ``signals.<png|svg|pdf>``): what a new run there removes first."""
+    out_dir = Path(out_dir)
+    return [out_dir / n for n in ("summary.json", "timeseries.csv", "signals.png",
+                                  "signals.svg", "signals.pdf")]
 
 
 def simulate(system, *, duration: float, step: float, scenario: Optional[str] = None,
@@ -838,10 +902,23 @@ class Execution:
             reached = getattr(failure, "time", None)
             if reached is None or isinstance(failure, OSError):
                 reached = recorder.last_time
-        metrics = {}
+        metrics, metric_errors = {}, {}
         for obs in observers:
             if hasattr(obs, "metrics"):
-                metrics.update(obs.metrics())
+                try:
+                    with np.errstate(all="ignore"):
+                        metrics.update(obs.metrics())
+                except Exception as exc:  # a run that diverged: its series are kept
+                    reason = f"{type(exc).__name__}: {exc}"
+                    names = list(obs.units()) if hasattr(obs, "units") else []
+                    for name in names or [type(obs).__name__]:
+                        if names:
+                            metrics[name] = None
+                        metric_errors[name] = f"cannot be computed ({reason})"
+        diverged = divergence(display_obs.data())
+        if diverged is not None:
+            status = "diverged"
+            error = f"{diverged['message']}" + (f"; {error}" if error else "")
         done = n_steps if ended_by is None else round((reached - t0) / step)
         result = RunResult(settings=settings, metrics=metrics, n_steps=done,
                            wall_time_s=ended - called, timing=timing, status=status,
@@ -850,10 +927,17 @@ class Execution:
                            display=display_obs.data(),
                            units=self._units(record_cols, observers), ended_by=ended_by,
                            _data=recorder.data() if isinstance(recorder, MemoryRecorder)
-                           else None)
+                           else None, metric_errors=metric_errors, diverged=diverged)
         if out_dir is not None:
-            (out_dir / "summary.json").write_text(json.dumps(result.summary(), indent=2,
-                                                             allow_nan=False) + "\n")
+            try:
+                write_summary(out_dir, result)
+            except OSError as exc:  # a full disk: no summary.json rather than half a one
+                result.status = "failed"
+                result.error = os_error_message(exc, "writing summary.json") + \
+                    (f"; before that: {result.error}" if result.error else "")
+                failure = failure or exc
+        if failure is None and diverged is not None:
+            failure = Diverged(diverged["message"], time=diverged["time"])
         if failure is not None:
             failure.result = result
             raise failure

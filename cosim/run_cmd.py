@@ -84,6 +84,24 @@ def _road_from_args(args, duration: float):
                          dt=args.step, seed=args.seed, mode=args.road_mode)
 
 
+def _figure_failed(result, out: Path, figure: Path, exc: OSError) -> None:
+    """The figure could not be written: summary.json says "failed" and why (the series and
+    metrics are complete); no half-written figure is left."""
+    import contextlib
+
+    from cosim.lifecycle import os_error_message
+    from cosim.master import write_summary
+    with contextlib.suppress(OSError):
+        figure.unlink()
+    result.status = "failed"
+    result.error = os_error_message(exc, f"writing the figure {figure.name}")
+    try:
+        write_summary(out, result)
+    except OSError:  # no room for the new one either: no summary rather than the old "ok"
+        with contextlib.suppress(OSError):
+            (out / "summary.json").unlink()
+
+
 def _cmd_run(args) -> int:
     """Any FMI 2.0 co-simulation SSP; the car (a system with a ``vehicle`` component) gets
     its road, its default recording and its metrics (cosim.car)."""
@@ -135,9 +153,11 @@ def _cmd_run(args) -> int:
         else:
             print(f"mr-cosim run: error: {partial.error}", file=sys.stderr)
         reached = partial.time_reached
-        print(f"results up to t={reached:.6g} s are in {out} (summary.json: "
-              f"\"status\": \"{partial.status}\")" if reached is not None else
-              f"summary.json in {out} says \"status\": \"{partial.status}\"", file=sys.stderr)
+        said = (f"summary.json: \"status\": \"{partial.status}\""
+                if (out / "summary.json").exists() else "no summary.json: it could not be "
+                "written")
+        print(f"results up to t={reached:.6g} s are in {out} ({said})" if reached is not None
+              else f"{said} in {out}", file=sys.stderr)
         return exit_code(exc) if isinstance(exc, Interrupted) else 1
     is_car = kind.get("car", False)
     scenario = result.settings.scenario
@@ -157,9 +177,13 @@ def _cmd_run(args) -> int:
                      f"{args.seed}" if road.get("source") not in (None, "flat") else
                      "road inside the system")
         display = result.display if result.display is not None else result.data()
-        figure = plot_run(display, out / f"signals.{args.format}",
-                          title=f"{scenario}, {road_text}, step {args.step:g} s",
-                          dpi=args.dpi)
+        figure = out / f"signals.{args.format}"
+        try:
+            figure = plot_run(display, figure, dpi=args.dpi,
+                              title=f"{scenario}, {road_text}, step {args.step:g} s")
+        except OSError as exc:  # a full disk: the run is kept, summary.json says so
+            _figure_failed(result, out, figure, exc)
+            raise
     if args.json:
         print(json.dumps(result.summary(), allow_nan=False))
     else:

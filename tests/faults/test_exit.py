@@ -15,7 +15,7 @@ import time
 
 import pytest
 
-from conftest import mr_cosim
+from conftest import mr_cosim, wait_for_handler
 
 from cosim import fmi
 
@@ -30,7 +30,12 @@ def test_interrupted_runs_end_without_an_abort(system_ssp, tmp_path, own_tmp, mo
     for attempt in range(40):
         child = mr_cosim("run", "--system", system_ssp, "--duration", 600, "--out",
                          tmp_path / f"run{attempt}", tmpdir=own_tmp)
-        time.sleep(rng.uniform(0.6, 2.5))
+        # from its handler on (before it, Python's own start has the default dispositions:
+        # a SIGINT there is Python's KeyboardInterrupt, exit 1); before, this test failed
+        # once on a loaded machine with {130: 38, 1: 2}: a SIGINT while cosim.lifecycle was
+        # imported made the old handler import it half-initialised (ImportError, exit 1)
+        wait_for_handler(child)
+        time.sleep(rng.uniform(0.0, 2.0))
         child.send_signal(signal.SIGINT)
         _, err = child.communicate(timeout=300)
         outcome[child.returncode] += 1

@@ -6,7 +6,7 @@ import time
 
 import pytest
 
-from conftest import mr_cosim
+from conftest import mr_cosim, wait_for_handler
 
 pytestmark = [pytest.mark.subprocess, pytest.mark.slow]
 
@@ -28,7 +28,8 @@ def test_a_signal_at_a_random_moment_stops_the_run_cleanly_20_times(system_ssp, 
         out = tmp_path / f"run{attempt}"
         child = mr_cosim("run", "--system", system_ssp, "--duration", 600, "--out", out,
                          tmpdir=own_tmp)
-        time.sleep(rng.uniform(0.6, 2.5))  # while importing, loading, initialising or stepping
+        wait_for_handler(child)
+        time.sleep(rng.uniform(0.0, 2.0))  # while importing, loading, initialising or stepping
         child.send_signal(signum)
         _, err = child.communicate(timeout=120)
         assert child.returncode == 128 + signum, (attempt, child.returncode, err)
@@ -87,20 +88,19 @@ def test_other_commands_stop_cleanly_too(system_ssp, fmu_dir, tmp_path, own_tmp,
     window = (0.15, 0.7) if command == "export-system" else (0.6, 1.5)
     for attempt in range(8):
         child = mr_cosim(*args, tmpdir=own_tmp)
+        wait_for_handler(child)
         time.sleep(rng.uniform(*window))
         if child.poll() is None:  # still working: the signal reaches it
             child.send_signal(signum)
             delivered += 1
         _, err = child.communicate(timeout=120)
-        if child.returncode == -signum:
-            # it came while Python itself started, before any of our code ran: the default
-            # action ended the process, and it had made nothing
-            assert list(own_tmp.iterdir()) == [] and not (tmp_path / "car.fmu").exists()
-            continue
-        expected = 128 + signum if child.returncode != 0 else 0
-        assert child.returncode == expected, (command, attempt, child.returncode, err)
+        # -signum: it came after cosim.cli's main had returned, while Python shut down,
+        # and the default action ended the process (a shell shows 128 + the signal)
+        code = 128 - child.returncode if child.returncode < 0 else child.returncode
+        expected = 128 + signum if code != 0 else 0
+        assert code == expected, (command, attempt, child.returncode, err)
         assert "Traceback" not in err, err
-        if child.returncode:
+        if child.returncode > 0:
             assert signal.Signals(signum).name in err, err
         assert list(own_tmp.iterdir()) == [], "a temporary folder was left behind"
         if delivered >= 3:
