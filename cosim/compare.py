@@ -8,6 +8,7 @@ two controllers: one 20 s realisation moves the RMS reductions by a few points).
 """
 from __future__ import annotations
 
+import contextlib
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -157,12 +158,15 @@ PSD_SIGNALS = ("vehicle.a_g", "vehicle.alpha_theta", "vehicle.alpha_phi")
 def compare(system, seeds=5, duration: float = 20.0, step: float = 0.001,
             road_class: str = "D", speed_kmh: float = 40.0, road_mode: str = "delayed",
             parameters=None, algorithm: str = "gauss-seidel", progress=None,
-            controllers=CONTROLLERS) -> CompareResult:
+            controllers=CONTROLLERS, out_dir=None) -> CompareResult:
     """Run the controllers on ``seeds`` roads (an int: seeds 1..N; or a sequence of seeds).
 
     The runs (seeds x controllers, each a run spec of `cosim.sweep.spec`) go through the
     batch runner (`cosim.batch.Batch`) in this process; a run that fails raises its own
-    exception. ``progress``: a bar over the runs (None: on an interactive terminal)."""
+    exception. ``progress``: a bar over the runs (None: on an interactive terminal).
+    ``out_dir``: held by this comparison alone (`cosim.lifecycle.OutputFolder`), and each
+    run's record (its spec, status and metrics; `cosim.sweep.cache.Cache`) is written to
+    ``out_dir/cache`` as it finishes, so that an interrupt keeps the runs done."""
 
     from cosim.batch import Batch, Job
     from cosim.metrics import band_rms_from_psd, welch_psd
@@ -185,8 +189,15 @@ def compare(system, seeds=5, duration: float = 20.0, step: float = 0.001,
             example[c] = data
         spectra[c, seed] = {s: welch_psd(data[s], step) for s in PSD_SIGNALS}
 
-    with Batch(system, in_process=True, errors="raise") as batch:
-        records = batch.run(jobs, on_record=reduce, progress=progress, desc="compare")
+    from cosim.lifecycle import OutputFolder
+    from cosim.sweep.cache import Cache
+    with contextlib.ExitStack() as stack:
+        cache = None
+        if out_dir is not None:
+            stack.enter_context(OutputFolder(out_dir, command="mr-cosim compare"))
+            cache = Cache(out_dir)
+        with Batch(system, in_process=True, errors="raise", cache=cache) as batch:
+            records = batch.run(jobs, on_record=reduce, progress=progress, desc="compare")
     runs = {c: [] for c in controllers}
     band = {c: [] for c in controllers}
     psd_sum = {c: {s: None for s in PSD_SIGNALS} for c in controllers}
@@ -543,17 +554,28 @@ def _cmd_compare(args) -> int:
     out = Path(args.out)
     command = "mr-cosim " + " ".join(sys.argv[1:]) if sys.argv[1:2] == ["compare"] else \
         f"mr-cosim compare --seeds {args.seeds} --duration {args.duration:g} --out {args.out}"
-    result = compare(system_path(args.system), seeds=args.seeds, duration=args.duration,
-                     step=args.step, road_class=args.road_class, speed_kmh=args.speed_kmh,
-                     road_mode=args.road_mode)
-    extra = {}
-    if args.evidence:
-        extra["evidence"] = evidence(args.system, seeds=args.evidence_seeds,
-                                     duration=args.duration, step=args.step)
-    if args.convergence:
-        extra["convergence"] = convergence(args.system, duration=args.convergence_duration)
-    paths = write_report(result, out, command=command, format=args.format, dpi=args.dpi,
-                         **extra)
+    from cosim.lifecycle import OutputFolder
+    from cosim.sweep.cache import CACHE_DIR
+    with OutputFolder(out, command="mr-cosim compare"):  # from the first run to the report
+        try:
+            result = compare(system_path(args.system), seeds=args.seeds,
+                             duration=args.duration, step=args.step,
+                             road_class=args.road_class, speed_kmh=args.speed_kmh,
+                             road_mode=args.road_mode, out_dir=out)
+        except KeyboardInterrupt:  # cosim.cli says how it stopped; here what was kept
+            kept = len(list((out / CACHE_DIR).glob("*.json")))
+            print(f"mr-cosim compare: {kept} of {args.seeds * len(CONTROLLERS)} runs "
+                  f"finished; their records are kept in {out / CACHE_DIR}", file=sys.stderr)
+            raise
+        extra = {}
+        if args.evidence:
+            extra["evidence"] = evidence(args.system, seeds=args.evidence_seeds,
+                                         duration=args.duration, step=args.step)
+        if args.convergence:
+            extra["convergence"] = convergence(args.system,
+                                               duration=args.convergence_duration)
+        paths = write_report(result, out, command=command, format=args.format, dpi=args.dpi,
+                             **extra)
     if args.json:
         doc = result.to_json()
         if "convergence" in extra:

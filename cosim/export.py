@@ -466,8 +466,11 @@ def _cmd_export_system(args) -> int:
     """A bad scenario, system or step raises ValueError (SystemDescriptionError is one) or
     FileNotFoundError, which ``mr-cosim``'s main reports as ``mr-cosim export-system:
     error: ...`` with exit status 2."""
-    path = export_system(args.out, system=args.system, scenario=args.scenario, step=args.step,
-                         native=args.native)
+    from cosim.lifecycle import OutputFolder
+    with OutputFolder(Path(args.out).absolute().parent, command="mr-cosim export-system"):
+        # the folder it writes into, as every command that writes takes it
+        path = export_system(args.out, system=args.system, scenario=args.scenario,
+                             step=args.step, native=args.native)
     print(f"wrote {path}")
     return 0
 

@@ -831,10 +831,12 @@ def _cmd_inverse(args) -> int:
     cfg = load_study(args.config)
     command = " ".join(["mr-cosim"] + [shlex.quote(a) for a in sys.argv[1:]]) \
         if sys.argv[1:2] == ["inverse"] else f"mr-cosim inverse {args.config} --out {args.out}"
-    doc = run_study(cfg, args.out, workers=args.workers,
-                    progress=False if args.no_progress else None, system=args.system,
-                    log=lambda m: print(m, file=sys.stderr))
-    paths = write_report(doc, args.out, command=command, format=fmt, dpi=dpi)
+    from cosim.lifecycle import OutputFolder
+    with OutputFolder(args.out, command="mr-cosim inverse"):  # one command at a time
+        doc = run_study(cfg, args.out, workers=args.workers,
+                        progress=False if args.no_progress else None, system=args.system,
+                        log=lambda m: print(m, file=sys.stderr))
+        paths = write_report(doc, args.out, command=command, format=fmt, dpi=dpi)
     if args.copy_json:
         Path(args.copy_json).write_text(dumps(doc))
         paths["copy"] = Path(args.copy_json)

@@ -69,6 +69,9 @@ def run_sweep(runs: Sequence[dict], system, out_dir, workers: Optional[int] = No
     metric : the metric of the alpha report
     format, dpi : the plots' format ("png", "svg" or "pdf") and resolution
 
+    ``out_dir`` is held by this sweep alone (`cosim.lifecycle.OutputFolder`): a second
+    sweep, a run or a compare into it is refused, naming this one.
+
     SIGINT and SIGTERM (`cosim.lifecycle.deferred_signals`: noted, then looked at between
     completions, every `cosim.batch.POLL_S`) and a KeyboardInterrupt stop the sweep: the
     pending runs are cancelled, the cluster is closed (its workers ended, its temporary
@@ -80,7 +83,8 @@ def run_sweep(runs: Sequence[dict], system, out_dir, workers: Optional[int] = No
     check_workers(workers)
     from cosim.figures import check_dpi, check_format
     format, dpi = check_format(format), check_dpi(dpi)
-    with deferred_signals():
+    from cosim.lifecycle import OutputFolder
+    with deferred_signals(), OutputFolder(out_dir, command="mr-cosim sweep"):
         return _run_sweep(runs, system, out_dir, workers, scheduler, client, retry_failed,
                           progress, plots, command, metric, check, format, dpi)
 
