@@ -218,8 +218,9 @@ class Diverged(CosimError):
     recorded, every series and the metrics that could be computed."""
 
     def __init__(self, message: str, time: Optional[float] = None):
-        super().__init__(message)
-        self.time = time
+        RuntimeError.__init__(self, message)  # no FMU call failed: none of CosimError's
+        self.instance = self.function = self.status = None
+        self.time, self.log_text = time, ""
 
 
 def divergence(display: Optional[dict], bound: float = DIVERGED_MAGNITUDE) -> Optional[dict]:

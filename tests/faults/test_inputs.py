@@ -400,11 +400,14 @@ def test_a_road_value_of_1e300_gives_strict_json_with_the_reason(system_ssp, tmp
     child = mr_cosim("run", "--system", system_ssp, "--road-csv", road, "--duration", 0.1,
                      "--out", out, "--json", tmpdir=own_tmp)
     stdout, err = child.communicate(timeout=120)
-    assert child.returncode == 0, err
-    for text in ((out / "summary.json").read_text(), stdout.strip().splitlines()[-1]):
-        summary = _strict(text)
-        assert summary["metrics"]["body_acc_rms"] is None
-        assert summary["non_finite"]["metrics.body_acc_rms"] == "inf"
+    # a road 1e300 m high takes the car out of its physical range: the run diverged
+    # (docs/faults.md), exit 1, its rows and strict summary kept
+    assert child.returncode == 1, err
+    assert "the run diverged" in err and "Traceback" not in err
+    summary = _strict((out / "summary.json").read_text())
+    assert summary["status"] == "diverged"
+    assert summary["metrics"]["body_acc_rms"] is None
+    assert summary["non_finite"]["metrics.body_acc_rms"] == "inf"
     assert _left(own_tmp) == []
 
 

@@ -243,3 +243,11 @@ def test_a_refused_run_leaves_no_file_of_the_run_before(system_ssp, tmp_path):
     plot = mr_cosim("plot", out, "--out", tmp_path / "p.png")
     _, err = plot.communicate(timeout=300)
     assert plot.returncode != 0 and not (tmp_path / "p.png").exists()
+
+
+def test_the_docs_give_the_physical_range_the_code_checks():
+    from cosim.master import DIVERGED_MAGNITUDE
+    text = (ROOT / "docs" / "faults.md").read_text()
+    import re
+    said = re.search(r"`cosim\.master\.DIVERGED_MAGNITUDE` \(([0-9.e+]+)\)", text)
+    assert said and float(said.group(1)) == DIVERGED_MAGNITUDE
