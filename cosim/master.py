@@ -917,7 +917,7 @@ class Execution:
                             metrics[name] = None
                         metric_errors[name] = f"cannot be computed ({reason})"
         diverged = divergence(display_obs.data())
-        if diverged is not None:
+        if diverged is not None and status != "interrupted":  # (else: said beside it)
             status = "diverged"
             error = f"{diverged['message']}" + (f"; {error}" if error else "")
         done = n_steps if ended_by is None else round((reached - t0) / step)
