@@ -115,6 +115,13 @@ def console() -> int:
         _signal.signal(s, _signal.SIG_DFL)
     late = _take_recorded()  # came after main's last look: act as the default would
     if late is not None and code != 128 + late:
+        name = "SIGINT" if late == _signal.SIGINT else "SIGTERM"
+        with_name = f"mr-cosim: {name} came as the command ended; stopped\n"
+        try:
+            sys.stderr.write(with_name)
+            sys.stderr.flush()
+        except (OSError, ValueError, AttributeError):
+            pass
         return 128 + late
     return code
 
