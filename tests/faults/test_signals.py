@@ -55,13 +55,24 @@ def test_in_the_api_the_interrupt_is_a_keyboard_interrupt_with_the_result(system
     from cosim.algorithm import CosimError
     from cosim.lifecycle import Interrupted
     from cosim.car import run
-    timer = threading.Timer(1.0, os.kill, (os.getpid(), signal.SIGINT))
-    timer.start()
+    csv = tmp_path / "timeseries.csv"
+    stop = threading.Event()
+
+    def signal_once_stepping():  # the event (rows after the first block), not a time: on
+        # a loaded machine a timer of 1 s came while the FMUs were initialised
+        while not stop.is_set():
+            if csv.exists() and csv.stat().st_size > 100_000:
+                os.kill(os.getpid(), signal.SIGINT)
+                return
+            time.sleep(0.01)
+    sender = threading.Thread(target=signal_once_stepping, daemon=True)
+    sender.start()
     try:
         with pytest.raises(KeyboardInterrupt) as caught:
             run(system_ssp, scenario="combined", duration=600.0, out_dir=tmp_path)
     finally:
-        timer.cancel()
+        stop.set()
+        sender.join()
     exc = caught.value
     assert isinstance(exc, Interrupted) and not isinstance(exc, CosimError)
     assert exc.result.status == "interrupted" and exc.result.time_reached > 0
