@@ -279,6 +279,16 @@ def _band_names(cfg: StudyConfig) -> tuple:
     return tuple(band_metric_name(m, cfg.band_hz) for m in RMS_METRICS)
 
 
+def study_system(cfg: StudyConfig, system=None) -> Path:
+    """The SSP the study runs (``system``, else the study's own); FileNotFoundError, named,
+    if it is missing."""
+    system = Path(system or cfg.system)
+    if not system.is_file():
+        raise FileNotFoundError(f"{system}: no such system (mr-cosim build makes "
+                                "fmus/FullVehicleNative.ssp)")
+    return system
+
+
 def run_points(cfg: StudyConfig, points: Sequence[tuple], seeds=None, out_dir=None,
                workers: Optional[int] = None, in_process: bool = False,
                progress: Optional[bool] = False, system=None,
@@ -296,10 +306,7 @@ def run_points(cfg: StudyConfig, points: Sequence[tuple], seeds=None, out_dir=No
     from cosim.sweep.cache import Cache
     from cosim.sweep.spec import normalise_spec, run_key, validate
 
-    system = Path(system or cfg.system)
-    if not system.is_file():
-        raise FileNotFoundError(f"{system}: no such system (mr-cosim build makes "
-                                "fmus/FullVehicleNative.ssp)")
+    system = study_system(cfg, system)
     seeds = tuple(cfg.seeds if seeds is None else seeds)
     sigma_v = suspension_velocity_rms()
     wanted = {}  # (point, controller, seed) -> spec
@@ -832,6 +839,7 @@ def _cmd_inverse(args) -> int:
     command = " ".join(["mr-cosim"] + [shlex.quote(a) for a in sys.argv[1:]]) \
         if sys.argv[1:2] == ["inverse"] else f"mr-cosim inverse {args.config} --out {args.out}"
     from cosim.lifecycle import OutputFolder
+    study_system(cfg, args.system)  # a missing system is named before a folder is made
     with OutputFolder(args.out, command="mr-cosim inverse"):  # one command at a time
         doc = run_study(cfg, args.out, workers=args.workers,
                         progress=False if args.no_progress else None, system=args.system,
