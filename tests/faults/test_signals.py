@@ -133,7 +133,6 @@ def _signal_in_the_first_second(args, signum, rng_seed, tmpdir):
     """One child: wait for its handler (the event), then the signal at a random moment
     within the next second; its stdout is held full (conftest.HeldStdout), so whatever the
     moment, the child is still there to get it."""
-    import os
     from conftest import HeldStdout, wait_for_handler
     rng = random.Random(rng_seed)
     held = HeldStdout()
