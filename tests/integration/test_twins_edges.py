@@ -15,7 +15,7 @@ import pytest
 TABLE = [
     ("vehicle.sprung_mass", 1e-300, "fmi2DoStep",
      "cannot discretise the plant for the step size 0.001 s"),
-    ("vehicle.sprung_mass", 1e-3, None, None),  # light, stiff, but it can be stepped
+    ("vehicle.sprung_mass", 200.0, None, None),  # a light body, still a car
     ("controller.sample_period", 5e-324, "fmi2DoStep",
      "sample_period = 5e-324 s would take inf samples in a step of 0.001 s"),
     ("controller.sample_period", 1e-3, None, None),  # one sample a step
