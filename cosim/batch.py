@@ -48,7 +48,7 @@ from typing import Callable, Dict, List, Optional, Sequence
 
 from cosim.errors import UsageError
 from cosim.lifecycle import check_signals
-from cosim.sweep.cluster import check_workers, default_workers, open_client
+from cosim.sweep.cluster import check_scheduler, check_workers, default_workers, open_client
 from cosim.sweep.spec import normalise_spec, run_key
 from cosim.sweep.tasks import run_one, task
 
@@ -102,7 +102,7 @@ class Batch:
             raise UsageError("errors='raise' needs in_process=True (a worker's exception "
                              "comes back as a failed record)")
         self.workers = check_workers(workers)
-        self.scheduler, self.in_process = scheduler, in_process
+        self.scheduler, self.in_process = check_scheduler(scheduler), in_process
         self.cache, self.errors = cache, errors
         self.system = Path(system)
         self.data = self.system.read_bytes()

@@ -33,6 +33,8 @@ import time
 from pathlib import Path
 from typing import Optional
 
+from cosim.errors import UsageError
+
 DEFAULT_STEPS = (0.0005, 0.001, 0.002, 0.005)
 #: Beside the bench's system: the same car of native (C) twins, road as system inputs, and
 #: the self-contained one with the road as an FMU (``cosim.ssp``'s native system names).
@@ -253,11 +255,14 @@ def throughput(system, n_runs: int = 8, workers: int = 1, duration: float = 2.0,
     the batch is timed that many times and the best rate is returned (the usual guard
     against other load on the machine)."""
     from cosim.batch import Batch, Job
+    for name, value in (("n_runs (--throughput)", n_runs), ("repeats (--repeats)", repeats)):
+        if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+            raise UsageError(f"{name} must be a whole number >= 1 but was {value!r}")
     job = Job({"scenario": scenario, "duration": duration, "step": step})
     best = 0.0
     with Batch(system, workers=workers, scheduler=scheduler) as batch:
         batch.warm_up(job.spec)
-        for _ in range(max(1, int(repeats))):
+        for _ in range(repeats):
             t0 = time.perf_counter()
             records = batch.run([job] * n_runs)
             elapsed = time.perf_counter() - t0
@@ -272,6 +277,16 @@ def run_bench(system, duration: float = 20.0, steps=DEFAULT_STEPS, scenario: str
               memory_duration: float = 3600.0, memory_step: float = 0.005,
               other_masters: bool = True, throughput_runs: int = 8, repeats: int = 3,
               native: bool = True, log=print) -> dict:
+    from cosim.params import positive
+    # every figure of the benchmark checked before the first run (an hour of runs later
+    # is too late to hear that the last one cannot be made)
+    duration = positive("duration (--duration)", duration, "s")
+    memory_duration = positive("memory_duration (--memory-duration)", memory_duration, "s")
+    memory_step = positive("memory_step (--memory-step)", memory_step, "s")
+    if isinstance(throughput_runs, bool) or not isinstance(throughput_runs, int) \
+            or throughput_runs < 0:
+        raise UsageError(f"throughput_runs (--throughput-runs) must be a whole number >= 0 "
+                         f"(0 skips it) but was {throughput_runs!r}")
     figures = {"system": str(system), "scenario": scenario, "duration_s": duration,
                "python": sys.version.split()[0]}
     log("master at each communication step, against the monolithic reference ...")

@@ -37,7 +37,7 @@ from cosim.lifecycle import (Interrupted, OutputFolder, check_signals, deferred_
                              os_error_message, temporary_directory)
 from cosim.observers import (CsvRecorder, EnvelopeObserver, MemoryRecorder, ProgressObserver,
                              read_result_csv)
-from cosim.params import ParameterError, positive
+from cosim.params import ParameterError, finite, positive
 from cosim.system import (SystemDescriptionError, _did_you_mean, _parameter_key, _split_name,
                           check_system, open_system, parameter_problems, parameter_set)
 
@@ -352,6 +352,9 @@ def run_guarded(out_dir, work, command: str = "mr-cosim run"):
     second run into it is refused, naming the first. A run refused before it starts leaves
     ``summary.json`` with ``"status": "refused"`` and the reason, never the "ok" of an
     earlier run."""
+    if out_dir is not None and not isinstance(out_dir, (str, os.PathLike)):
+        raise UsageError(f"out_dir must be a folder's path (str or os.PathLike) or None (the "
+                         f"rows kept in memory) but was {out_dir!r} ({type(out_dir).__name__})")
     with deferred_signals():
         if out_dir is None:
             return work()
@@ -453,6 +456,17 @@ class Execution:
             raise UsageError("extrapolation 'midpoint' is for gauss-seidel; jacobi holds the "
                              "values of t_k (libcosim's algorithm)")
         check_core(core)
+        t0 = finite("t0", t0, "s")
+        for t in (t0, t0 + self.duration):  # the time must advance at every step
+            if t + self.step == t:
+                smallest = math.ulp(t) * 2.0
+                raise UsageError(
+                    f"t0 must be a finite number [s] that a step of {self.step!r} s advances "
+                    f"(t0 + step != t0 in double precision; |t0| below about "
+                    f"{self.step * 2.0 ** 52:.3g} s) but was {t0!r}" if t == t0 else
+                    f"step (--step) must advance the time at every step, which at t0 + "
+                    f"duration = {t!r} s in double precision needs a step above "
+                    f"{smallest:.3g} s, but was {self.step!r} s")
         self.algorithm, self.extrapolation, self.core, self.t0 = algorithm, extrapolation, \
             core, t0
         self.n_steps = _steps(self.duration, self.step)

@@ -29,7 +29,7 @@ from typing import Optional
 from cosim.errors import UsageError
 
 __all__ = ["Text", "ParameterError", "check_value", "parse_text", "describe_accepted",
-           "positive"]
+           "positive", "finite"]
 
 
 class Text(str):
@@ -42,6 +42,14 @@ class ParameterError(UsageError):
 
 _INTEGER = re.compile(r"^[+-]?\d+$")
 _ABOVE_ZERO = math.nextafter(0.0, 1.0)
+_INT32 = (-2 ** 31, 2 ** 31 - 1)
+
+
+def _shown(value) -> str:
+    """``value`` for a message; a huge ``int`` (``10**400``) by its size, not 400 digits."""
+    if isinstance(value, int) and not isinstance(value, bool) and abs(value) > 10 ** 30:
+        return f"an integer of {len(str(abs(value)))} digits ({str(value)[:12]}...)"
+    return repr(value)
 
 
 def _items(var) -> dict:
@@ -74,7 +82,7 @@ def describe_accepted(var) -> str:
 
 
 def _refuse(name: str, var, value) -> ParameterError:
-    shown = f"{value!r}" if not isinstance(value, Text) else f"{str(value)!r}"
+    shown = _shown(value) if not isinstance(value, Text) else f"{str(value)!r}"
     return ParameterError(f"{name} must be {describe_accepted(var)} ({var.type}) but was {shown}")
 
 
@@ -120,7 +128,7 @@ def check_value(var, value, name: Optional[str] = None):
     type_ = var.type
     if type_ == "Real":
         if isinstance(value, bool) or not isinstance(value, (int, float)) \
-                or not math.isfinite(value):
+                or not _finite(value):
             raise _refuse(name, var, value)
         value = float(value)
     elif type_ == "Integer":
@@ -151,7 +159,19 @@ def check_value(var, value, name: Optional[str] = None):
     lo, hi = getattr(var, "min", None), getattr(var, "max", None)
     if (lo is not None and value < float(lo)) or (hi is not None and value > float(hi)):
         raise _refuse(name, var, value)
+    if type_ == "Integer" and not _INT32[0] <= value <= _INT32[1]:  # an fmi2Integer's range
+        raise ParameterError(f"{name} must be a whole number from {_INT32[0]} to {_INT32[1]} "
+                             f"(an fmi2Integer is 32 bits) ({type_}) but was {_shown(value)}")
     return value
+
+
+def _finite(value) -> bool:
+    """Whether the number ``value`` is finite as a double (an ``int`` such as ``10**400``
+    is not: it has no double)."""
+    try:
+        return math.isfinite(value)
+    except OverflowError:
+        return False
 
 
 def positive(name: str, value, unit: str = "") -> float:
@@ -159,7 +179,16 @@ def positive(name: str, value, unit: str = "") -> float:
     ``bool``), else a `UsageError` naming it, its unit and the value: the one check of a
     step, a duration, a speed, a tolerance, wherever they enter."""
     if isinstance(value, bool) or not isinstance(value, numbers.Real) \
-            or not math.isfinite(value) or not value > 0:
+            or not _finite(value) or not value > 0:
         raise UsageError(f"{name} must be a finite number > 0{' ' + unit if unit else ''} "
-                         f"but was {value!r}")
+                         f"but was {_shown(value)}")
+    return float(value)
+
+
+def finite(name: str, value, unit: str = "") -> float:
+    """``value`` as a float if it is a finite number (an ``int`` or ``float``, not a
+    ``bool``), else a `UsageError` naming it, its unit and the value (a start time)."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not _finite(value):
+        raise UsageError(f"{name} must be a finite number{' [' + unit + ']' if unit else ''} "
+                         f"but was {_shown(value)}")
     return float(value)

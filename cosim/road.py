@@ -147,6 +147,30 @@ def _seed(seed) -> int:
     return int(seed)
 
 
+#: Peak memory of a generated road per sample [bytes]: 132 measured for 2e6 samples in
+#: each mode (``ru_maxrss`` around ``generate_road(duration=2000, dt=0.001)``; the
+#: innovations and the track are Python lists while the track is made), with a margin.
+ROAD_BYTES_PER_SAMPLE = 160
+#: The most cross-spectrum terms the "coherent" road may evaluate (frequencies x aliases):
+#: 2**26, about 15 s at the 215 ns a term measured for `isotropic_cross_ratio` on 2**19
+#: frequencies; the default road (20 s at 1 ms, 40 km/h) needs 1.6e5, an hour at 1 ms 1e7.
+COHERENT_MAX_TERMS = 2 ** 26
+
+
+def _check_room(n_points: float, what: str, helps: str) -> None:
+    """Refuse, before anything is allocated, a road of ``n_points`` samples (or grid points)
+    that would not fit in the memory a run may take (`cosim.master.max_memory_bytes`)."""
+    from cosim.archive import format_bytes
+    from cosim.master import ENV_MAX_MEMORY_BYTES, max_memory_bytes
+    need, limit = n_points * ROAD_BYTES_PER_SAMPLE, max_memory_bytes()
+    if need > limit:
+        shown = format_bytes(need) if need < 2.0 ** 80 else f"{need:.3g} bytes"
+        raise UsageError(f"{what} would take about {shown} in memory "
+                         f"({ROAD_BYTES_PER_SAMPLE} bytes a sample while it is made), above the "
+                         f"limit of {format_bytes(limit)} (the environment variable "
+                         f"{ENV_MAX_MEMORY_BYTES} sets it); {helps}")
+
+
 def _frequencies(name: str, values, unit: str) -> np.ndarray:
     arr = np.asarray(values, dtype=float)
     if not np.all(np.isfinite(arr)) or np.any(arr <= 0.0):
@@ -402,6 +426,7 @@ def road_model_track(
     v = positive("speed", speed, "m/s")
     n1 = positive("n1", n1, "cycle/m")
     var = road_model_variance(road_class, n1)  # sigma**2 = pi n0^2 G0 / (2 n1)
+    _check_room(n_steps + 1, f"a road track of {n_steps + 1:,} samples", "fewer steps")
     if rng is None:
         rng = np.random.default_rng()
     a = 2.0 * math.pi * n1 * v  # a = 2 pi n1 v  [1/s], eq. (10)
@@ -484,15 +509,38 @@ def coherent_tracks(
     a = 2.0 * math.pi * n1 * v  # [1/s]
     phi = math.exp(-a * dt)
     n_out = int(n_steps) + 1
-    m = 1 << (n_out + int(math.ceil(20.0 / (a * dt)))).bit_length()  # power of 2
+    # the grid: the run and 20 correlation times 1 / a of the road beyond it (module
+    # docstring), both bounded before anything is allocated
+    pad = 20.0 / (a * dt)
+    if n_out + pad > 2.0 ** 62:
+        m = float(n_out + pad)
+    else:
+        m = 1 << (n_out + int(math.ceil(pad))).bit_length()  # power of 2
+    helps = ("a higher speed or a longer step (--speed-kmh, --step: the grid holds 20 "
+             "correlation times 1 / (2 pi n1 v) of the road beyond the run), a shorter "
+             "duration, or the road mode 'delayed' (--road-mode delayed), which needs no grid")
+    _check_room(m, f"the coherent road's spectral grid of {m:,.0f} points ({n_out:,} samples "
+                   f"of {dt!r} s and 20 correlation times, {20.0 / a:.4g} s, at {v:.4g} m/s)",
+                helps)
+    m = int(m)
     fs = 1.0 / dt
+    # the sampled cross-spectrum: summed over the aliases f + j fs while gamma matters
+    # (gamma(n) < exp(-45) G-relative for 2 pi B |n| > 50)
+    j_max = int(math.ceil(50.0 * v / (2.0 * math.pi * track_width * fs))) + 1
+    terms = (2 * j_max + 1) * (m // 2 + 1)
+    if terms > COHERENT_MAX_TERMS:
+        raise UsageError(
+            f"the coherent road at a sample spacing v dt = {v * dt:.4g} m (speed {v:.4g} m/s, "
+            f"step {dt!r} s) sums its cross-spectrum over {2 * j_max + 1:,} aliases of "
+            f"{m // 2 + 1:,} frequencies, {terms:,} terms, above the limit of "
+            f"{COHERENT_MAX_TERMS:,} (cosim.road.COHERENT_MAX_TERMS, about 15 s); a lower "
+            "speed or a shorter step (--speed-kmh, --step: a spacing v dt below a metre "
+            "needs 5 aliases), a shorter duration, or the road mode 'delayed' "
+            "(--road-mode delayed)")
     f = np.fft.rfftfreq(m, dt)  # 0 .. fs / 2
     # the sampled track's one-sided PSD (AR(1) spectrum = aliased G)
     s_track = 2.0 * dt * var * -math.expm1(-2.0 * a * dt) / (
         1.0 - 2.0 * phi * np.cos(2.0 * math.pi * f * dt) + phi * phi)
-    # the sampled cross-spectrum: sum over the aliases f + j fs while gamma matters
-    # (gamma(n) < exp(-45) G-relative for 2 pi B |n| > 50)
-    j_max = int(math.ceil(50.0 * v / (2.0 * math.pi * track_width * fs))) + 1
     cross = np.zeros_like(f)
     for j in range(-j_max, j_max + 1):
         fj = np.abs(f + j * fs)
@@ -618,7 +666,11 @@ def generate_road(
             f"mode must be one of {', '.join(repr(m) for m in ROAD_MODES)} but was {mode!r}")
 
     v = speed_kmh / _KMH_PER_MPS  # [m/s]
-    n_steps = max(1, int(math.ceil(duration / dt - 1e-9)))
+    n_float = duration / dt  # the size, decided before anything is allocated
+    _check_room(n_float + 1,
+                f"the road of {n_float:,.0f} samples ({duration!r} s at a step of {dt!r} s)",
+                "a longer step or a shorter duration (--step, --duration)")
+    n_steps = max(1, int(math.ceil(n_float - 1e-9)))
     time = np.arange(n_steps + 1, dtype=float) * dt
     streams = [np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(4)]
 

@@ -40,7 +40,8 @@ def _meta_value(key: str, text: str, where: str):
 
 
 def read_road_csv(
-    path: PathLike, speed_kmh: Optional[float] = None, wheelbase: float = DEFAULT_WHEELBASE
+    path: PathLike, speed_kmh: Optional[float] = None, wheelbase: float = DEFAULT_WHEELBASE,
+    until: Optional[float] = None,
 ) -> RoadProfile:
     """Read a measured (or previously written) road profile from CSV.
 
@@ -69,6 +70,14 @@ def read_road_csv(
         Vehicle speed, > 0; required for a distance column or two tracks.
     wheelbase : float  [m]
         Front-to-rear axle distance for two-track files, > 0.
+    until : float, optional  [s]
+        The time the road must cover: the rows after the first one at or past it are not
+        read (a 1 s run reads a second of a file of hours). None reads every row.
+
+    The file must be a regular file (`cosim.input_files.regular_file`: not a device, pipe
+    or stdin); it is read in blocks of rows (`cosim.input_files.read_numeric_csv`), each
+    checked against the memory a run may take (``MRSC_MAX_MEMORY_BYTES``) before it is
+    kept, and SIGINT or SIGTERM stops the reading between blocks.
 
     Returns
     -------
@@ -79,12 +88,22 @@ def read_road_csv(
     ValueError
         Naming the file, the line and/or column, and the problem.
     """
-    path = Path(path)
+    from cosim.input_files import regular_file
+    path = regular_file(path, "road CSV file")
     name = str(path)
     if speed_kmh is not None:
         speed_kmh = positive("speed_kmh", speed_kmh, "km/h")
     wheelbase = positive("wheelbase", wheelbase, "m")
+    if until is not None:
+        until = positive("until", until, "s")
     meta, header, header_line = _read_head(path, name)
+    if meta.get("speed [m/s]") is not None:
+        try:
+            positive("speed [m/s]", meta["speed [m/s]"], "m/s")
+        except UsageError:
+            raise UsageError(f"{name}, line {meta['speed line']}: metadata 'speed [m/s]' must "
+                             f"be a finite number > 0 m/s (or None) but was "
+                             f"{meta['speed [m/s]']!r}") from None
 
     if header is None:
         raise UsageError(f"road CSV file {name} is empty (no header line); expected {_ACCEPTED}")
@@ -119,15 +138,25 @@ def read_road_csv(
             f"expected {_ACCEPTED}"
         )
     abscissa = abscissas[0]
+    needs_speed = [why for why, cond in (
+        ("a 'distance' column", abscissa == "distance"),
+        ("two tracks road_left, road_right", wanted == SIDE_COLUMNS),
+    ) if cond]
+    if needs_speed and speed_kmh is None:
+        raise UsageError(
+            f"road CSV file {name} has {' and '.join(needs_speed)}: speed_kmh [km/h] is required "
+            "but was not given"
+        )
 
-    values = _read_values(path, name, header, header_line)
+    values, lines_of = _read_values(path, name, header, header_line, columns[abscissa],
+                                    abscissa, until, speed_kmh)
     if len(values) < 2:
         raise UsageError(f"road CSV file {name} has {len(values)} data row(s) but needs at "
                          "least 2")
     bad = ~np.isfinite(values)
     if bad.any():
         r, j = (int(i) for i in np.argwhere(bad)[0])
-        lineno, line = _row(path, header_line, r)
+        lineno, line = _row(path, lines_of[r])
         cell = [c.strip() for c in next(csv.reader([line]))][j]
         raise UsageError(
             f"{name}, line {lineno}, column '{header[j]}': value {cell!r} is not finite"
@@ -138,17 +167,8 @@ def read_road_csv(
     if np.any(steps <= 0.0):
         r = int(np.flatnonzero(steps <= 0.0)[0]) + 1
         raise UsageError(
-            f"{name}, line {_line_of_row(path, header_line, r)}, column '{abscissa}': "
+            f"{name}, line {lines_of[r]}, column '{abscissa}': "
             f"{abscissa} must increase strictly but {float(x[r])!r} follows {float(x[r - 1])!r}"
-        )
-    needs_speed = [why for why, cond in (
-        ("a 'distance' column", abscissa == "distance"),
-        ("two tracks road_left, road_right", wanted == SIDE_COLUMNS),
-    ) if cond]
-    if needs_speed and speed_kmh is None:
-        raise UsageError(
-            f"road CSV file {name} has {' and '.join(needs_speed)}: speed_kmh [km/h] is required "
-            "but was not given"
         )
     if speed_kmh is not None:
         speed = speed_kmh / _KMH_PER_MPS
@@ -158,7 +178,7 @@ def read_road_csv(
     if abscissa == "time":
         if x[0] != 0.0:
             raise UsageError(
-                f"{name}, line {_line_of_row(path, header_line, 0)}, column 'time': time must "
+                f"{name}, line {lines_of[0]}, column 'time': time must "
                 f"start at 0 s but starts at {float(x[0])!r} s"
             )
         time = x.copy()
@@ -195,16 +215,6 @@ def _open_text(path: Path, name: str):
         raise UsageError(f"road CSV file {name} cannot be read: {exc}") from None
 
 
-def _data_lines(fh, header_line: int):
-    """``(line number, text)`` of the data lines after the header (not blank, not '#')."""
-    for lineno, line in enumerate(fh, start=1):
-        if lineno <= header_line:
-            continue
-        stripped = line.strip()
-        if stripped and not stripped.startswith("#"):
-            yield lineno, line
-
-
 def _read_head(path: Path, name: str):
     """The metadata comments and the header line, read up to the header only."""
     meta, header, header_line = {}, None, 0
@@ -220,6 +230,8 @@ def _read_head(path: Path, name: str):
                         key = key.strip()
                         if key in ("road_class", "speed [m/s]", "seed", "mode", "source"):
                             meta[key] = _meta_value(key, value.strip(), f"{name}, line {lineno}")
+                            if key == "speed [m/s]":
+                                meta["speed line"] = lineno
                     continue
                 header, header_line = [c.strip() for c in next(csv.reader([line]))], lineno
                 break
@@ -228,49 +240,31 @@ def _read_head(path: Path, name: str):
     return meta, header, header_line
 
 
-def _read_values(path: Path, name: str, header, header_line: int) -> np.ndarray:
-    """The data rows as one float array, streamed from the file (numpy's C reader; memory
-    about the array's own size). A file it cannot read is scanned line by line to name
-    the line and the column."""
-    import warnings
-    try:
-        with _open_text(path, name) as fh, warnings.catch_warnings():
-            warnings.simplefilter("ignore")  # "input contained no data": checked below
-            values = np.loadtxt(fh, delimiter=",", comments="#", skiprows=header_line,
-                                ndmin=2, dtype=float)
-    except (ValueError, UnicodeDecodeError):
-        values = None
-    if values is not None and (values.size == 0 or values.shape[1] == len(header)):
-        return values.reshape(-1, len(header))
-    try:
-        with _open_text(path, name) as fh:
-            for lineno, line in _data_lines(fh, header_line):
-                fields = [c.strip() for c in next(csv.reader([line]))]
-                if len(fields) != len(header):
-                    raise UsageError(f"{name}, line {lineno}: {len(fields)} fields but the "
-                                     f"header has {len(header)}")
-                for j, cell in enumerate(fields):
-                    try:
-                        float(cell)
-                    except ValueError:
-                        raise UsageError(f"{name}, line {lineno}, column '{header[j]}': "
-                                         f"non-numeric value {cell!r}") from None
-    except UnicodeDecodeError as exc:
-        raise UsageError(f"road CSV file {name} cannot be read: {exc}") from None
-    raise UsageError(f"road CSV file {name}: the rows cannot be read as numbers")  # quotes
+def _read_values(path: Path, name: str, header, header_line: int, column: int,
+                 abscissa: str, until: Optional[float], speed_kmh: Optional[float]):
+    """The data rows as one float array and the line number of each, streamed in blocks
+    (`cosim.input_files.read_numeric_csv`), up to the first row at or past ``until`` [s]."""
+    from cosim.input_files import read_numeric_csv
+    stop = None
+    if until is not None:
+        first = []
+        scale = 1.0 if abscissa == "time" else _KMH_PER_MPS / speed_kmh  # s per m
+
+        def stop(block):
+            if not first:
+                first.append(block[0, column])
+            return bool((block[-1, column] - first[0]) * scale >= until)
+    return read_numeric_csv(path, "road CSV file", header_line=header_line, header=header,
+                            until=stop)
 
 
-def _row(path: Path, header_line: int, row: int):
-    """``(line number, text)`` of data row ``row`` (0-based), for a message."""
+def _row(path: Path, lineno: int):
+    """``(line number, text)`` of line ``lineno``, for a message."""
     with path.open(encoding="utf-8-sig", newline="") as fh:
-        for r, (lineno, line) in enumerate(_data_lines(fh, header_line)):
-            if r == row:
-                return lineno, line
-    raise IndexError(row)  # pragma: no cover - row comes from the array read from the file
-
-
-def _line_of_row(path: Path, header_line: int, row: int) -> int:
-    return _row(path, header_line, row)[0]
+        for n, line in enumerate(fh, start=1):
+            if n == lineno:
+                return n, line
+    raise IndexError(lineno)  # pragma: no cover - the line comes from the file read
 
 
 def _is_number(text: str) -> bool:

@@ -120,8 +120,9 @@ def _cmd_run(args) -> int:
                                  "no 'vehicle' component); feed its inputs with --input CSV")
             inputs = None
             if args.input:
-                from fmpy.util import read_csv
-                inputs = TableInputs(read_csv(args.input), source=str(args.input))
+                from cosim.input_files import read_input_csv
+                inputs = TableInputs(read_input_csv(args.input, until=args.duration + args.step),
+                                     source=str(args.input))
             return ex.run(scenario=args.scenario, inputs=inputs, **common)
 
     try:

@@ -255,6 +255,10 @@ def open_system(path, *, check: bool = True, temp_dir=None) -> Iterator[System]:
     OSError
         The archive does not fit in the free space of the temporary folder (``ENOSPC``).
     """
+    if not isinstance(path, (str, os.PathLike)):
+        raise UsageError(f"system must be a path (str or os.PathLike) to an .ssp archive, a "
+                         f"folder holding {SSD_FILE_NAME} or an .ssd file but was {path!r} "
+                         f"({type(path).__name__})")
     path = Path(path)
     if not path.exists():
         raise FileNotFoundError(errno.ENOENT, "system description not found", str(path))

@@ -310,6 +310,8 @@ def _kind(path: Path) -> str:
             return "ssp"
         raise UsageError(f"{path} is a folder without SystemStructure.ssd (neither an FMU "
                          "nor an SSP)")
+    from cosim.input_files import regular_file
+    regular_file(path, "an FMU or SSP")  # not a device, a pipe, stdin: their end is unknown
     suffix = path.suffix.lower()
     if suffix == ".fmu":
         return "fmu"

@@ -14,7 +14,7 @@ from cosim.cli_common import split_assignment
 from cosim.errors import UsageError
 from cosim.lifecycle import Interrupted
 from cosim.sweep.cache import CACHE_DIR, Cache
-from cosim.sweep.cluster import check_workers, default_workers
+from cosim.sweep.cluster import check_scheduler, check_workers, default_workers
 from cosim.sweep.runner import run_sweep
 from cosim.sweep.spec import (ALPHA_STUDY, METRIC_NAMES, RENAME, expand, known_name,
                               load_config, parse_values, run_key, swept_names, validate)
@@ -140,8 +140,12 @@ def _command_line() -> str:
 
 def _cmd_sweep(args) -> int:
     check_workers(args.workers)
+    check_scheduler(args.scheduler)
     if args.throughput is not None:
         from cosim.bench import throughput
+        for name, value in (("--throughput", args.throughput), ("--repeats", args.repeats)):
+            if value < 1:  # before any benchmark runs
+                raise UsageError(f"{name} must be a whole number >= 1 but was {value}")
         duration = float(args.duration) if args.duration else 2.0
         many = args.workers or 2
         rates = {}

@@ -13,6 +13,7 @@ from __future__ import annotations
 import contextlib
 import logging
 import os
+import re
 import shutil
 from typing import Optional
 
@@ -20,7 +21,7 @@ import numpy as np
 
 from cosim.errors import UsageError
 
-__all__ = ["default_workers", "max_workers", "check_workers", "open_client", "dask_setup"]
+__all__ = ["default_workers", "max_workers", "check_workers", "check_scheduler", "open_client", "dask_setup"]
 
 
 def default_workers() -> int:
@@ -83,6 +84,26 @@ def dask_setup(worker=None) -> None:
     with contextlib.suppress(ValueError, AttributeError):  # not the main thread; not POSIX
         signal.signal(signal.SIGINT, signal.SIG_IGN)
         signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+
+
+_SCHEDULER = re.compile(r"^(?:(?P<scheme>tcp|tls|ws|wss|ucx)://)?"
+                        r"(?P<host>[A-Za-z0-9](?:[A-Za-z0-9._-]*[A-Za-z0-9])?|\[[0-9A-Fa-f:.]+\])"
+                        r":(?P<port>\d{1,5})$")
+
+
+def check_scheduler(address) -> Optional[str]:
+    """``address`` of a dask scheduler as given (None stays None: a local cluster), if it
+    has the form ``[tcp|tls|ws|wss|ucx://]host:port`` with a port from 1 to 65535; else
+    a `UsageError` naming the form and the value, at once (dask would try to connect for
+    its whole timeout, 60 s by default, before saying the address is wrong)."""
+    if address is None:
+        return None
+    match = _SCHEDULER.match(address) if isinstance(address, str) else None
+    if match is None or not 1 <= int(match.group("port")) <= 65535:
+        raise UsageError(f"scheduler (--scheduler) must be a dask scheduler's address "
+                         f"[tcp://]host:port (port 1 to 65535), such as "
+                         f"tcp://scheduler-host:8786, but was {address!r}")
+    return address
 
 
 @contextlib.contextmanager

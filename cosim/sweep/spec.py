@@ -36,6 +36,7 @@ import hashlib
 import itertools
 import json
 import math
+import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Dict, List, Optional, Sequence
@@ -46,7 +47,7 @@ from cosim.car import CORNERS, SWEEP_ALIASES, SWEEP_RENAME
 from cosim.comfort import HEADLINE as COMFORT_HEADLINE
 from cosim.errors import UsageError
 from cosim.metrics import METRICS
-from cosim.road import ROAD_MODES
+from cosim.road import ISO8608_G0, ROAD_MODES
 
 __all__ = ["RUN_FIELDS", "DEFAULTS", "ALIASES", "ALPHA_STUDY", "METRIC_NAMES", "Dimension",
            "parse_values", "parse_seeds", "load_config", "known_name", "normalise_spec",
@@ -116,6 +117,7 @@ def _linspace(name: str, start, stop, num) -> tuple:
     for v in (start, stop):
         if isinstance(v, bool) or not isinstance(v, (int, float)):
             raise UsageError(f"{name}: start:stop:num needs numbers but got {v!r}")
+    _check_count(f"{num:,} points of {name}", num)
     return tuple(_round(float(v)) for v in np.linspace(float(start), float(stop), num))
 
 
@@ -170,26 +172,82 @@ def _dimension_from_value(name: str, value) -> Dimension:
     return Dimension(name, (value,))
 
 
+_SEEDS_ACCEPTED = ("a count >= 1 (8 is 1..8), a:b with whole numbers 0 <= a <= b (3:10 is "
+                   "3..10) or a list of whole numbers >= 0 (1,4,7)")
+
+
+def _seed_number(text, whole: str):
+    """One seed (or count) of ``--seeds``/``seeds =``: a whole number, else a `UsageError`
+    naming ``whole`` (what was given) and what is accepted."""
+    if isinstance(text, str):
+        t = text.strip()
+        if re.fullmatch(r"[+-]?\d+", t):
+            return int(t)
+    elif isinstance(text, (int, np.integer)) and not isinstance(text, bool):
+        return int(text)
+    raise UsageError(f"seeds must be {_SEEDS_ACCEPTED} but was {whole!r}")
+
+
 def parse_seeds(value) -> tuple:
-    """Seeds: ``8`` -> 1..8; ``"3:10"`` -> 3..10; ``"1,4,7"`` or ``[1, 4, 7]`` -> those."""
+    """Seeds: ``8`` -> 1..8; ``"3:10"`` -> 3..10; ``"1,4,7"`` or ``[1, 4, 7]`` -> those.
+    Anything else (``1e3``, ``1.5``, ``1:x``, ``[1.5, 2.7]``, a negative seed) is a
+    `UsageError`; so is a count above `max_runs` (the seeds are a list)."""
+    whole = value
     if isinstance(value, str):
         text = value.strip()
         if ":" in text:
             a, _, b = text.partition(":")
-            lo, hi = int(a), int(b)
-            if hi < lo:
-                raise UsageError(f"seeds {text!r}: the end must not be below the start")
+            lo, hi = _seed_number(a, whole), _seed_number(b, whole)
+            if lo < 0 or hi < lo:
+                raise UsageError(f"seeds must be {_SEEDS_ACCEPTED} but was {whole!r}")
+            _check_count("seeds", hi - lo + 1)
             return tuple(range(lo, hi + 1))
         if "," in text:
-            return tuple(int(p) for p in text.split(",") if p.strip())
-        value = int(text)
+            seeds = tuple(_seed_number(p, whole) for p in text.split(",") if p.strip())
+            value = list(seeds)
+        else:
+            value = _seed_number(text, whole)
     if isinstance(value, (list, tuple)):
-        return tuple(int(v) for v in value)
-    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-        raise UsageError(f"seeds must be a count >= 1, a:b or a list but was {value!r}")
-    return tuple(range(1, value + 1))
+        seeds = tuple(_seed_number(v, whole) for v in value)
+        if not seeds or any(s < 0 for s in seeds):
+            raise UsageError(f"seeds must be {_SEEDS_ACCEPTED} but was {whole!r}")
+        return seeds
+    count = _seed_number(value, whole)
+    if count < 1:
+        raise UsageError(f"seeds must be {_SEEDS_ACCEPTED} but was {whole!r}")
+    _check_count("seeds", count)
+    return tuple(range(1, count + 1))
 
 
+#: The most runs one sweep may have, unless ``MRSC_MAX_SWEEP_RUNS`` says otherwise.
+#: A run spec takes about 0.7 kB in memory while the sweep is expanded, its key and its
+#: row as much again; 100 000 runs are 10^5 x 2 s at least (more than two days on two
+#: cores for the paper's 20 s runs), and the table of their results is still read whole
+#: by the report. A larger study is several sweeps (fewer seeds or fewer points each).
+DEFAULT_MAX_RUNS = 100_000
+ENV_MAX_RUNS = "MRSC_MAX_SWEEP_RUNS"
+
+
+def max_runs() -> int:
+    """The most runs one sweep may have: ``MRSC_MAX_SWEEP_RUNS`` or `DEFAULT_MAX_RUNS`."""
+    import os
+    text = os.environ.get(ENV_MAX_RUNS, "").strip()
+    if not text:
+        return DEFAULT_MAX_RUNS
+    if not re.fullmatch(r"\d+", text) or int(text) < 1:
+        raise UsageError(f"the environment variable {ENV_MAX_RUNS} must be a whole number "
+                         f">= 1 (such as 200000) but was {text!r}")
+    return int(text)
+
+
+def _check_count(what: str, n: int) -> None:
+    limit = max_runs()
+    if n > limit:
+        raise UsageError(f"the sweep would have {n:,} runs ({what}), above the limit of "
+                         f"{limit:,} runs a sweep may have; sweep fewer seeds or points "
+                         f"(--seeds, start:stop:num, --sample), or split it into several "
+                         f"sweeps, or raise the limit with the environment variable "
+                         f"{ENV_MAX_RUNS}")
 
 
 def _toml_load(path: Path) -> dict:
@@ -202,7 +260,13 @@ def _toml_load(path: Path) -> dict:
             raise UsageError(f"{path}: reading TOML on Python < 3.11 needs tomli "
                              "(pip install tomli)") from None
     with open(path, "rb") as f:
-        return tomllib.load(f)
+        try:
+            return tomllib.load(f)
+        except tomllib.TOMLDecodeError as exc:
+            raise UsageError(f"sweep configuration {path} is not valid TOML: {exc}") from None
+        except UnicodeDecodeError as exc:
+            raise UsageError(f"sweep configuration {path} is not UTF-8 text (TOML must be): "
+                             f"{exc}") from None
 
 
 _SETTINGS = ("samples", "sample_seed", "seeds", "metric")
@@ -303,7 +367,11 @@ def normalise_spec(spec: dict) -> dict:
                     or not math.isfinite(v):
                 raise UsageError(f"{key} must be a number > 0 but was {v!r}")
             out[key] = _round(float(v))
-        out["road_class"] = str(out["road_class"]).upper()
+        road_class = out["road_class"]
+        if not isinstance(road_class, str) or road_class.upper() not in ISO8608_G0:
+            raise UsageError(f"road_class must be one of the ISO 8608 classes "
+                             f"{', '.join(ISO8608_G0)} but was {road_class!r}")
+        out["road_class"] = road_class.upper()
         for key in ("scenario", "road_mode", "algorithm"):
             out[key] = str(out[key])
         if out["road_mode"] not in ROAD_MODES:
@@ -384,14 +452,23 @@ def expand(dimensions, samples: Optional[int] = None, sample_seed: int = 0) -> L
         dims[name] = Dimension(name, dim.values, dim.low, dim.high)
     lists = [d for d in dims.values() if not d.is_range]
     ranges = [d for d in dims.values() if d.is_range]
+    if samples is not None and (isinstance(samples, bool) or not isinstance(samples, int)
+                                or samples < 1):
+        raise UsageError(f"samples (--sample) must be a whole number >= 1 but was {samples!r}")
+    if isinstance(sample_seed, bool) or not isinstance(sample_seed, (int, np.integer)) \
+            or sample_seed < 0:
+        raise UsageError(f"sample_seed (--sample-seed) must be a whole number >= 0 but was "
+                         f"{sample_seed!r}")
+    # the size is a product: decided before anything is expanded
+    n_runs = math.prod(len(d.values) for d in lists) * (1 if samples is None else samples)
+    _check_count(" x ".join([f"{len(d.values)} {d.name}" for d in lists]
+                            + ([f"{samples} samples"] if samples is not None else [])), n_runs)
     if samples is None:
         if ranges:
             raise UsageError(f"{ranges[0].name}: a range low:high needs a random sweep "
                              "(--sample N); for a grid give start:stop:num or a list")
         points = [{}]
     else:
-        if not isinstance(samples, int) or samples < 1:
-            raise UsageError(f"samples must be an integer >= 1 but was {samples!r}")
         if not ranges:
             raise UsageError("a random sweep (--sample N) needs at least one range low:high")
         rng = np.random.default_rng(sample_seed)
