@@ -502,9 +502,17 @@ class FmuSlave:
         #: messages the FMU logged with status fmi2Error or worse
         self.errors_logged = 0
         self.time = 0.0
-        self._fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=str(self.unzip),
-                              modelIdentifier=self.md.coSimulation.modelIdentifier,
-                              instanceName=name)
+        try:
+            self._fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=str(self.unzip),
+                                  modelIdentifier=self.md.coSimulation.modelIdentifier,
+                                  instanceName=name)
+        except Exception as exc:  # fmpy: "Failed to load shared library ...", OSError
+            if self._own_unzip:
+                shutil.rmtree(self.unzip, ignore_errors=True)
+            text = str(exc).replace(str(self.unzip), "<the FMU>")
+            raise UsageError(f"{name}: the binary of {self.path} cannot be loaded on this "
+                             f"platform ({type(exc).__name__}: {text}); rebuild the FMU for "
+                             "this platform, or use another FMU") from None
         self._callbacks = Callbacks(self._log)
         self._state = "loaded"
         #: a Python FMU (pythonfmu) takes the GIL in every call: the per-step calls keep

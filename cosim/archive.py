@@ -19,12 +19,16 @@ Limits (environment variables, read at each call)
 ``MRSC_MAX_COMPRESSION_RATIO`` (default 200, `DEFAULT_MAX_COMPRESSION_RATIO`)
     The largest unpacked-to-packed ratio of an entry that unpacks to more than 1 MiB
     (`LARGE_ENTRY_BYTES`), and of the archive as a whole once it unpacks to more than
-    that. The entries of our FMUs and SSPs compress by 1 to 16 (binaries 1-3, C sources 4,
-    XML 7-16, a noisy road CSV 2.4); zeros compress by about 1030 with deflate, and a CSV
-    of rows of zeros by about 400, so 200 leaves a margin of 12 over the most compressible
+    that; and the entries compressed above it, whatever their size, may unpack to 1 MiB
+    together (a limit on their total: a bomb of many entries of 1 MiB or less, padded
+    with incompressible data to keep the whole archive under the ratio, is refused), so
+    an archive unpacks to at most the ratio times its own size, plus 1 MiB. The
+    entries of our FMUs and SSPs compress by 1 to 16 (binaries 1-3, C sources 4, XML 7-16,
+    a noisy road CSV 2.4); zeros compress by about 1030 with deflate, and a CSV of rows
+    of zeros by about 400, so 200 leaves a margin of 12 over the most compressible
     file we ship and refuses the zip bomb made of zeros (an SSP of 0.9 MB holding 200 MB
-    of zeros). Small entries are not held to it (a 100 kB file of padding harms no one);
-    the ratio of the whole archive covers many small ones.
+    of zeros). A small entry alone is not held to it (a 100 kB file of padding harms no
+    one); the total of such entries and the ratio of the whole archive cover many.
 
 Beyond the limits, free space: an archive that would not fit in the free space of the
 folder it is unpacked into is refused before anything is written (an ``OSError`` with
@@ -315,6 +319,23 @@ def check_archive(path, label: Optional[str] = None, *, kind: str = "",
                                   f"{lim.max_compression_ratio:g} (a zip bomb?); "
                            + _raise_hint(ENV_MAX_COMPRESSION_RATIO,
                                          f"{max(2 * ratio, 1000):.0f}"))
+    # the ratio limit on the total: entries compressed above it may unpack to 1 MiB
+    # together, however small each is and however much incompressible padding is beside
+    # them (a padded bomb keeps every entry and the whole archive under the ratio)
+    dense = [i for i in infos
+             if i.file_size / max(i.compress_size, 1) > lim.max_compression_ratio]
+    dense_total = sum(i.file_size for i in dense)
+    if dense_total > LARGE_ENTRY_BYTES:
+        worst = max(dense, key=lambda i: i.file_size / max(i.compress_size, 1))
+        worst_ratio = worst.file_size / max(worst.compress_size, 1)
+        raise ArchiveError(label, f"{len(dense)} of its entries are compressed above the ratio "
+                                  f"limit of {lim.max_compression_ratio:g} (up to "
+                                  f"{worst_ratio:.0f}, entry {worst.filename!r}) and unpack "
+                                  f"together to {format_bytes(dense_total)}, above the "
+                                  f"{format_bytes(LARGE_ENTRY_BYTES)} such entries may unpack "
+                                  "to together (a zip bomb padded with incompressible data?); "
+                           + _raise_hint(ENV_MAX_COMPRESSION_RATIO,
+                                         f"{max(2 * worst_ratio, 1000):.0f}"))
     return infos
 
 

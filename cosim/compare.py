@@ -154,22 +154,48 @@ EXAMPLE_SIGNALS = ("vehicle.a_g", "vehicle.z_g", "vehicle.theta", "vehicle.phi",
 PSD_SIGNALS = ("vehicle.a_g", "vehicle.alpha_theta", "vehicle.alpha_phi")
 
 
-def compare(system, seeds=5, duration: float = 20.0, step: float = 0.001,
-            road_class: str = "D", speed_kmh: float = 40.0, road_mode: str = "delayed",
+def compare(system, seeds=None, duration: float = 20.0, step: float = 0.001,
+            road_class: Optional[str] = None, speed_kmh: Optional[float] = None,
+            road_mode: Optional[str] = None,
             parameters=None, algorithm: str = "gauss-seidel", progress=None,
             controllers=CONTROLLERS) -> CompareResult:
-    """Run the controllers on ``seeds`` roads (an int: seeds 1..N; or a sequence of seeds).
+    """Run the controllers on ``seeds`` roads (an int: seeds 1..N; or a sequence of seeds;
+    None: 5, or 1 on a system with its road inside).
 
     The runs (seeds x controllers, each a run spec of `cosim.sweep.spec`) go through the
     batch runner (`cosim.batch.Batch`) in this process; a run that fails raises its own
-    exception. ``progress``: a bar over the runs (None: on an interactive terminal)."""
+    exception. ``progress``: a bar over the runs (None: on an interactive terminal).
+    ``road_class``, ``speed_kmh``, ``road_mode``: the generated roads' (None: D, 40 km/h,
+    delayed); a system with its road inside (a RoadPlayback FMU) takes none of them and
+    one seed (every seed is the same road)."""
 
     from cosim.batch import Batch, Job
     from cosim.metrics import band_rms_from_psd, welch_psd
 
+    from cosim.system import open_system
+    with open_system(system, check=False) as sysd:
+        road_inside = not sysd.inputs  # a RoadPlayback FMU plays the system's own road
+    if seeds is None:
+        seeds = 1 if road_inside else 5
     seed_list = tuple(range(1, int(seeds) + 1)) if isinstance(seeds, int) else tuple(seeds)
     if not seed_list:
         raise UsageError(f"seeds must be at least 1 but was {seeds!r}")
+    given = [f"{name} (--{name.replace('_', '-')})" for name, value in
+             (("road_class", road_class), ("speed_kmh", speed_kmh), ("road_mode", road_mode))
+             if value is not None]
+    if road_inside and given:
+        raise UsageError(f"{', '.join(given)}: {system} has its road inside it (a RoadPlayback "
+                         "FMU, no road inputs), which no road option changes; leave them out, "
+                         "or give a system that takes its road as inputs (fmus/FullVehicle.ssp)")
+    road_class = "D" if road_class is None else road_class
+    speed_kmh = 40.0 if speed_kmh is None else speed_kmh
+    road_mode = "delayed" if road_mode is None else road_mode
+    if road_inside and len(seed_list) > 1:
+        raise UsageError(f"seeds (--seeds) must be 1 for {system}: its road is inside it (a "
+                         f"RoadPlayback FMU, no road inputs), so every seed is the same road "
+                         f"and {len(seed_list)} seeds would be {len(seed_list)} copies of one "
+                         "run (± 0); give --seeds 1, or a system that takes its road as "
+                         "inputs (fmus/FullVehicle.ssp) for several roads")
     jobs = [Job({"scenario": c, "seed": seed, "road_class": road_class,
                  "speed_kmh": speed_kmh, "duration": duration, "step": step,
                  "road_mode": road_mode, "algorithm": algorithm, **dict(parameters or {})},
@@ -206,6 +232,8 @@ def compare(system, seeds=5, duration: float = 20.0, step: float = 0.001,
     settings = {"duration": duration, "step": step, "road_class": road_class,
                 "speed_kmh": speed_kmh, "road_mode": road_mode, "algorithm": algorithm,
                 "parameters": dict(parameters or {}), "system": str(system)}
+    if road_inside:  # none of the road's settings was used
+        settings.update(road_class=None, speed_kmh=None, road_mode=None, road_inside=True)
     return CompareResult(seed_list, settings, runs, psd, example, band)
 
 
@@ -237,8 +265,13 @@ def markdown_table(result: CompareResult) -> str:
                     + " | ".join(_fmt(stats[c][m]) for c in CONTROLLERS) + " | "
                     + " | ".join(reds) + f" | {paired[m]['mean']:+.3g} ± {paired[m]['std']:.2g} |")
     rows.append("")
-    rows.append(f"Ours: mean ± standard deviation over {n} road realisations (seeds "
-                f"{', '.join(map(str, result.seeds))}); reductions are positive when the "
+    rows.append((f"Ours: one run per controller on the road inside the system (a "
+                 f"RoadPlayback FMU plays its own recorded road: every seed is the same road, "
+                 f"so there is no spread over roads, ± 0); reductions are positive when the "
+                 if result.settings.get("road_inside") else
+                 f"Ours: mean ± standard deviation over {n} road realisations (seeds "
+                 f"{', '.join(map(str, result.seeds))}); reductions are positive when the ")
+                + 
                 f"controller is better than passive, paired on the same road. The paper "
                 f"reports one 20 s realisation; its reductions are printed as reductions.")
     return "\n".join(rows)
@@ -284,9 +317,13 @@ def write_report(result: CompareResult, out_dir: Path, command: str = "", eviden
     if command:
         lines += [f"Made by `{command}`.", ""]
     s = result.settings
-    lines += [f"ISO 8608 class {s['road_class']}, {s['speed_kmh']:g} km/h, {s['duration']:g} s "
-              f"per run, communication step {s['step'] * 1e3:g} ms ({s['algorithm']}), rear "
-              f"wheels: {s['road_mode']} tracks.", "", markdown_table(result), ""]
+    road = ("The road inside the system (a RoadPlayback FMU; every seed is the same road)"
+            if s.get("road_inside") else
+            f"ISO 8608 class {s['road_class']}, {s['speed_kmh']:g} km/h")
+    tracks = "" if s.get("road_inside") else f", rear wheels: {s['road_mode']} tracks"
+    lines += [f"{road}, {s['duration']:g} s per run, communication step "
+              f"{s['step'] * 1e3:g} ms ({s['algorithm']}){tracks}.", "",
+              markdown_table(result), ""]
     weighted = comfort_table(result)
     if weighted:
         lines += ["## Ride comfort as ISO 2631-1 weighs it", "", weighted, ""]
@@ -505,13 +542,15 @@ def add_parser(sub) -> None:
                                    "figures redrawn, report.md and compare.json.")
     p.add_argument("--system", default=str(DEFAULT_SYSTEM),
                    help="SSP file (default: fmus/FullVehicle.ssp)")
-    p.add_argument("--seeds", type=int, default=5, help="road realisations (default 5)")
+    p.add_argument("--seeds", type=int, default=None,
+                   help="road realisations (default 5; a system with its road inside, a "
+                        "RoadPlayback FMU, has one road: 1)")
     p.add_argument("--duration", type=float, default=20.0, help="per run [s] (default 20)")
     p.add_argument("--step", type=float, default=0.001, help="communication step [s]")
-    p.add_argument("--road-class", default="D", help="ISO 8608 class A..H (default: D)")
-    p.add_argument("--speed-kmh", type=float, default=40.0,
+    p.add_argument("--road-class", default=None, help="ISO 8608 class A..H (default: D)")
+    p.add_argument("--speed-kmh", type=float, default=None,
                    help="vehicle speed (default: 40)")
-    p.add_argument("--road-mode", default="delayed",
+    p.add_argument("--road-mode", default=None,
                    choices=("delayed", "independent", "coherent"),
                    help="rear wheels on the front tracks delayed (default), or four "
                         "independent tracks, or left and right coherent as an isotropic "

@@ -70,6 +70,7 @@ from __future__ import annotations
 
 import argparse
 import heapq
+import os
 import shutil
 import uuid
 import zipfile
@@ -276,7 +277,18 @@ def export_system(out, system=None, scenario: Optional[str] = "combined",
 
     if not (isinstance(step, (int, float)) and step > 0):
         raise UsageError(f"step must be a number > 0 [s] but was {step!r}")
+    if not isinstance(out, (str, os.PathLike)):
+        raise UsageError(f"out (--out) must be the path of the .fmu file to write but was "
+                         f"{out!r} ({type(out).__name__})")
     out = Path(out)
+    if out.suffix.lower() != ".fmu" or out.is_dir():
+        folder = out.is_dir()
+        what = "a folder" if folder else (f"its suffix is {out.suffix!r}" if out.suffix
+                                          else "it has no suffix")
+        example = out / "FullVehicle.fmu" if folder else out.with_suffix(".fmu")
+        raise UsageError(f"out (--out) must be the path of the .fmu file to write (a name "
+                         f"ending in .fmu, not a folder) but was {str(out)!r}: {what}; for "
+                         f"example --out {example}")
     if system is None:
         system = DEFAULT_NATIVE_SYSTEM if native else DEFAULT_SYSTEM
     with open_system(system) as sysd:

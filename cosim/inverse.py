@@ -218,6 +218,11 @@ def load_study(path) -> StudyConfig:
         bad = [v for v in getattr(cfg, name) if not v > 0]
         if bad:
             raise UsageError(f"{path}: grid.{name} must be > 0 [N*s/m] but has {bad[0]!r}")
+    if min(cfg.c_eq_on) <= max(cfg.c_eq_off):  # every pair of the grid is run
+        raise UsageError(f"{path}: every grid.c_eq_on must be above every grid.c_eq_off (the "
+                         f"damping at 1 A above that at 0 A; the grid runs every pair, and "
+                         f"its refinement stays between them) but c_eq_on {min(cfg.c_eq_on)!r} "
+                         f"<= c_eq_off {max(cfg.c_eq_off)!r} [N*s/m]")
     bad = [v for v in cfg.time_constant if not 0 <= v <= 10]
     if bad:
         raise UsageError(f"{path}: grid.time_constant must be in [0, 10] s but has {bad[0]!r}")

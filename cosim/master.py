@@ -39,7 +39,8 @@ from cosim.observers import (CsvRecorder, EnvelopeObserver, MemoryRecorder, Prog
                              read_result_csv)
 from cosim.params import ParameterError, finite, positive
 from cosim.system import (SystemDescriptionError, _did_you_mean, _parameter_key, _split_name,
-                          check_system, open_system, parameter_problems, parameter_set)
+                          binary_problems, check_system, open_system, parameter_problems,
+                          parameter_set)
 
 EXTRAPOLATIONS = ("midpoint", "none")
 
@@ -481,6 +482,7 @@ class Execution:
                 sysd = replace_components(sysd, self.replace)
             read = {}  # FMU path -> model description, read once
             problems = check_system(sysd, model_descriptions=read)
+            problems += binary_problems(sysd, read)
             if problems:
                 raise SystemDescriptionError(str(system), problems)
         except BaseException:

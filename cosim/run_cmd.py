@@ -29,10 +29,11 @@ def add_parser(sub) -> None:
                    help="a system that is not the car: a CSV (time first, one column per "
                         "system input) that feeds the system's own inputs, linearly "
                         "interpolated")
-    p.add_argument("--road-class", default="D", help="ISO 8608 class A..H (default: D)")
-    p.add_argument("--speed-kmh", type=float, default=40.0, help="vehicle speed (default: 40)")
-    p.add_argument("--seed", type=int, default=1, help="road seed (default: 1)")
-    p.add_argument("--road-mode", default="delayed",
+    p.add_argument("--road-class", default=None, help="ISO 8608 class A..H (default: D)")
+    p.add_argument("--speed-kmh", type=float, default=None,
+                   help="vehicle speed (default: 40)")
+    p.add_argument("--seed", type=int, default=None, help="road seed (default: 1)")
+    p.add_argument("--road-mode", default=None,
                    choices=("delayed", "independent", "coherent"),
                    help="independent left and right tracks, the rear wheels on the front "
                         "tracks delayed (default, the paper's); or four independent tracks; "
@@ -74,12 +75,23 @@ def add_parser(sub) -> None:
 
 
 
+#: The road options and their defaults (None on the command line: not given).
+_ROAD_OPTIONS = {"road_class": "D", "speed_kmh": 40.0, "seed": 1, "road_mode": "delayed",
+                 "road_csv": None}
+
+
+def _given_road_options(args) -> list:
+    return [f"--{k.replace('_', '-')} {getattr(args, k)}" for k in _ROAD_OPTIONS
+            if getattr(args, k) is not None]
+
+
 def _road_from_args(args, duration: float):
     from cosim.road import generate_road
     from cosim.road_csv import read_road_csv
-    if args.road_csv:
-        return read_road_csv(args.road_csv, speed_kmh=args.speed_kmh)
     # one step more than the run, so that the last communication point is covered exactly
+    if args.road_csv:
+        return read_road_csv(args.road_csv, speed_kmh=args.speed_kmh,
+                             until=duration + args.step)
     return generate_road(args.road_class, args.speed_kmh, duration=duration + args.step,
                          dt=args.step, seed=args.seed, mode=args.road_mode)
 
@@ -93,6 +105,10 @@ def _cmd_run(args) -> int:
     from cosim.master import Execution, TableInputs, run_guarded
     from cosim.figures import check_dpi
     out = Path(args.out)
+    given = _given_road_options(args)  # before the defaults are filled in
+    for key, default in _ROAD_OPTIONS.items():
+        if getattr(args, key) is None and key != "road_csv":
+            setattr(args, key, default)
     check_dpi(args.dpi)
     system = system_path(args.system)
     kind = {}
@@ -111,13 +127,20 @@ def _cmd_run(args) -> int:
                              if ex.system.inputs else "is inside it (a RoadPlayback FMU)")
                     raise UsageError(f"--input {args.input}: {system} is the car, whose road "
                                      f"{where}; --input feeds a system that is not the car")
+                if not ex.system.inputs and given:
+                    raise UsageError(f"{', '.join(given)}: {system} has "
+                                     "its road inside it (a RoadPlayback FMU, no road "
+                                     "inputs), which no road option changes; leave them out, "
+                                     "or run a system that takes its road as inputs "
+                                     "(fmus/FullVehicle.ssp)")
                 road = _road_from_args(args, args.duration) if ex.system.inputs else None
                 return car.run_on(ex, scenario=args.scenario or "combined", road=road,
                                   **common)
             kind["car"] = False
-            if args.road_csv:
-                raise UsageError(f"--road-csv {args.road_csv}: {system} is not the car (it has "
-                                 "no 'vehicle' component); feed its inputs with --input CSV")
+            if given:
+                raise UsageError(f"{', '.join(given)}: {system} is not the "
+                                 "car (it has no 'vehicle' component), so it has no road; feed "
+                                 "its inputs with --input CSV")
             inputs = None
             if args.input:
                 from cosim.input_files import read_input_csv

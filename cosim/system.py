@@ -47,6 +47,7 @@ __all__ = [
     "SystemDescriptionError",
     "open_system",
     "check_system",
+    "binary_problems",
     "require_valid",
     "parameter_set",
 ]
@@ -403,6 +404,17 @@ def _read(path: Path, root: Path, ssd_file: Path, archive: Optional[Path]) -> Sy
         name = ps.name
         if name in parameter_sets and file is not None and origin_file.get(name) == file:
             return  # the same file, bound in the SSD and found in resources/
+        first: Dict[str, _Parameter] = {}
+        for p in ps.parameters:  # a parameter given twice: which value is meant is unknown
+            if p.name in first:
+                at = [f"line {q.line}" if q.line else f"its {k}th parameter"
+                      for k, q in ((ps.parameters.index(first[p.name]) + 1, first[p.name]),
+                                   (ps.parameters.index(p) + 1, p))]
+                problems.append(Problem(None, None, (
+                    f"parameter set {name!r} in {where} gives {p.name} twice, at {at[0]} "
+                    f"({first[p.name].value!r}) and at {at[1]} ({p.value!r}); give each "
+                    "parameter once")))
+            first.setdefault(p.name, p)
         values = {_split_name(p.name): _checked_value(p.type, p.value, p.name, where, problems,
                                                       item_value)
                   for p in ps.parameters}
@@ -520,6 +532,7 @@ class _Parameter:
     name: str
     type: Optional[str]
     value: Optional[str]
+    line: Optional[int] = None  # in its file (lxml's sourceline), for messages
 
 
 @dataclass(frozen=True)
@@ -539,7 +552,8 @@ class _ParameterSet:
                           and c.tag.split("}")[-1] in _SSV_TYPES), None)
             params.append(_Parameter(p.get("name"),
                                      None if typed is None else typed.tag.split("}")[-1],
-                                     None if typed is None else typed.get("value")))
+                                     None if typed is None else typed.get("value"),
+                                     getattr(p, "sourceline", None)))
         return cls(element.get("name"), tuple(params))
 
 
@@ -704,6 +718,37 @@ def _value(type_: str, text: str) -> Value:
 
 
 # --------------------------------------------------------------------------- checking
+
+def binary_problems(system: System, model_descriptions: dict) -> List[Problem]:
+    """The components whose FMU has no co-simulation binary for this platform
+    (``binaries/<platform>/<modelIdentifier><extension>``, fmpy's platform: linux64,
+    win64, darwin64): what `check_system` leaves to the master that loads them, told
+    before any FMU loads. ``model_descriptions``: ``{FMU path: model description}`` as
+    `check_system` fills it."""
+    import zipfile
+
+    from fmpy import platform, sharedLibraryExtension
+    problems = []
+    for comp in system.components:
+        md = model_descriptions.get(Path(comp.fmu))
+        if md is None or isinstance(md, Exception) or md.coSimulation is None:
+            continue
+        binary = f"binaries/{platform}/{md.coSimulation.modelIdentifier}{sharedLibraryExtension}"
+        try:
+            with zipfile.ZipFile(comp.fmu) as z:
+                names = z.namelist()
+        except (OSError, zipfile.BadZipFile):
+            continue  # check_system has named it
+        if binary not in names:
+            have = sorted({n.split("/")[1] for n in names
+                           if n.startswith("binaries/") and n.count("/") >= 2 and
+                           n.split("/")[2]})
+            problems.append(Problem(comp.name, None, (
+                f"{Path(comp.fmu).name} has no binary for this platform ({binary} is missing; "
+                f"it has binaries for {', '.join(have) if have else 'no platform'}): build "
+                f"the FMU for {platform}, or run it where it was built")))
+    return problems
+
 
 def check_system(system: System, *,
                  model_descriptions: Optional[dict] = None) -> List[Problem]:
