@@ -25,7 +25,9 @@ from cosim.errors import UsageError
 
 __all__ = ["regular_file", "read_numeric_csv", "read_input_csv", "BLOCK_ROWS"]
 
-#: Rows read, converted and checked at a time.
+#: Rows read, converted and checked at a time: the first block, then twice as many each
+#: time up to `BLOCK_ROWS` (a short run reads a few thousand rows of a long file).
+FIRST_BLOCK_ROWS = 4096
 BLOCK_ROWS = 65536
 
 
@@ -95,9 +97,11 @@ def read_numeric_csv(path, what: str, *, header_line: int, header: Sequence[str]
     with _open(path, what) as fh:
         numbered = ((n, line) for n, line in enumerate(fh, start=1)
                     if n > header_line and line.strip() and not line.lstrip().startswith("#"))
+        size = FIRST_BLOCK_ROWS
         while True:
             try:
-                chunk = list(itertools.islice(numbered, BLOCK_ROWS))
+                chunk = list(itertools.islice(numbered, size))
+                size = min(2 * size, BLOCK_ROWS)
             except UnicodeDecodeError as exc:
                 raise UsageError(f"{what} {path} is not UTF-8 text: {exc}") from None
             if not chunk:

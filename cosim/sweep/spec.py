@@ -200,7 +200,7 @@ def parse_seeds(value) -> tuple:
             lo, hi = _seed_number(a, whole), _seed_number(b, whole)
             if lo < 0 or hi < lo:
                 raise UsageError(f"seeds must be {_SEEDS_ACCEPTED} but was {whole!r}")
-            _check_count("seeds", hi - lo + 1)
+            _check_count(f"{hi - lo + 1:,} seeds", hi - lo + 1)
             return tuple(range(lo, hi + 1))
         if "," in text:
             seeds = tuple(_seed_number(p, whole) for p in text.split(",") if p.strip())
@@ -215,7 +215,7 @@ def parse_seeds(value) -> tuple:
     count = _seed_number(value, whole)
     if count < 1:
         raise UsageError(f"seeds must be {_SEEDS_ACCEPTED} but was {whole!r}")
-    _check_count("seeds", count)
+    _check_count(f"{count:,} seeds", count)
     return tuple(range(1, count + 1))
 
 
