@@ -297,8 +297,9 @@ def _libcosim_example(sources) -> str:
 
 
 def _limits(_sources) -> str:
-    from cosim import archive
+    from cosim import archive, road
     from cosim.master import ENV_MAX_MEMORY_BYTES
+    from cosim.sweep import spec
 
     def size(n):
         return archive.format_bytes(n).split("(")[-1].rstrip(")")
@@ -309,8 +310,16 @@ def _limits(_sources) -> str:
         f"| `{archive.ENV_MAX_COMPRESSION_RATIO}` | {archive.DEFAULT_MAX_COMPRESSION_RATIO:g} | "
         f"the compression ratio of an entry that unpacks to more than "
         f"{size(archive.LARGE_ENTRY_BYTES)} |",
+        f"| (none) | {size(archive.LARGE_ENTRY_BYTES)} | what the entries compressed above "
+        "the ratio may unpack to together (a padded zip bomb) |",
         f"| `{ENV_MAX_MEMORY_BYTES}` | see `cosim.master.max_memory_bytes` | the rows of a run "
-        "recorded in memory (the Python API without an output folder) |"])
+        "recorded in memory (the Python API without an output folder); a generated road "
+        f"({road.ROAD_BYTES_PER_SAMPLE} bytes a sample while it is made) and the coherent "
+        "road's spectral grid; the rows of a road CSV or `--input` table as they are read |",
+        f"| (none) | {road.COHERENT_MAX_TERMS:,} (`cosim.road.COHERENT_MAX_TERMS`) | the "
+        "cross-spectrum terms (aliases x frequencies) of a coherent road |",
+        f"| `{spec.ENV_MAX_RUNS}` | {spec.DEFAULT_MAX_RUNS:,} | the runs of one sweep, counted "
+        "as the product of its lists (and samples) before it is expanded |"])
 
 
 def glance(doc: dict) -> str:
