@@ -104,7 +104,8 @@ class Batch:
         self.workers = check_workers(workers)
         self.scheduler, self.in_process = check_scheduler(scheduler), in_process
         self.cache, self.errors = cache, errors
-        self.system = Path(system)
+        from cosim.input_files import regular_file
+        self.system = regular_file(system, "system")
         self.data = self.system.read_bytes()
         #: The SHA-256 of the SSP archive: in every key and record.
         self.sha = hashlib.sha256(self.data).hexdigest()

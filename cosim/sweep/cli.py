@@ -163,7 +163,8 @@ def _cmd_sweep(args) -> int:
     runs = expand(dims, samples=samples, sample_seed=sample_seed)
     out = Path(args.out)
     if args.dry_run:
-        data = Path(args.system).read_bytes()
+        from cosim.input_files import regular_file
+        data = regular_file(args.system, "--system").read_bytes()
         sha = hashlib.sha256(data).hexdigest()
         validate(runs, args.system)
         n_cached = 0

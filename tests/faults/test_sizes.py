@@ -137,6 +137,11 @@ def test_validate_refuses_a_device(tmp_path):
     _assert_usage(code, err, "/dev/zero cannot be read: it is a device", "regular file")
 
 
+def test_sweep_dry_run_refuses_a_device_as_its_system(tmp_path):
+    code, err = _refused("sweep", "--system", "/dev/zero", "--dry-run", "--out", tmp_path / "o")
+    _assert_usage(code, err, "--system /dev/zero cannot be read: it is a device")
+
+
 @pytest.fixture
 def damper_system(fmu_dir, tmp_path) -> Path:
     """A system that is not the car: one MR damper whose deflection rate is the system's
