@@ -210,6 +210,39 @@ def test_a_road_csv_is_read_only_up_to_the_time_the_run_needs(tmp_path):
         read_road_csv(path)  # the whole file: the bad row is reached
 
 
+def test_ctrl_c_stops_the_reading_of_a_road_csv(system_ssp, tmp_path):
+    """SIGINT once the child has the CSV open (seen in /proc/<pid>/fd: an event, not a
+    delay): it stops between two blocks of rows, with the file named, not after the whole
+    file (exit 130)."""
+    import signal
+    rows = 400_000
+    path = tmp_path / "long.csv"
+    t = np.arange(rows) * 0.001
+    np.savetxt(path, np.column_stack([t] + [np.sin(t * k) * 0.01 for k in (1, 2, 3, 4)]),
+               delimiter=",", header="time,road_FL,road_FR,road_RL,road_RR", comments="",
+               fmt="%.17g")
+    proc = mr_cosim("run", "--system", system_ssp, "--road-csv", path, "--duration",
+                    f"{(rows - 2) * 0.001:.3f}", "--out", tmp_path / "o", "--no-plot",
+                    tmpdir=tmp_path)
+    fds = Path(f"/proc/{proc.pid}/fd")
+    try:
+        while proc.poll() is None:  # the event: the child has the CSV open
+            try:
+                if any(os.path.realpath(fd) == str(path) for fd in fds.iterdir()):
+                    break
+            except OSError:  # a descriptor closed while it was looked at
+                continue
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=GUARD_S)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    assert proc.returncode == 130, err
+    assert f"interrupted by SIGINT while {path} was read" in err, err
+    assert "Traceback" not in err
+
+
 def test_a_road_csv_above_the_memory_limit_is_refused_as_it_is_read(tmp_path, monkeypatch):
     from cosim.errors import UsageError
     from cosim.road_csv import read_road_csv
