@@ -43,7 +43,6 @@ import sys
 import time as _time
 import uuid
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Callable, Dict, List, Optional, Sequence
 
 from cosim.errors import UsageError

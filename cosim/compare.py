@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Optional
 
 import numpy as np
 
@@ -265,15 +266,16 @@ def markdown_table(result: CompareResult) -> str:
                     + " | ".join(_fmt(stats[c][m]) for c in CONTROLLERS) + " | "
                     + " | ".join(reds) + f" | {paired[m]['mean']:+.3g} ± {paired[m]['std']:.2g} |")
     rows.append("")
-    rows.append((f"Ours: one run per controller on the road inside the system (a "
-                 f"RoadPlayback FMU plays its own recorded road: every seed is the same road, "
-                 f"so there is no spread over roads, ± 0); reductions are positive when the "
-                 if result.settings.get("road_inside") else
-                 f"Ours: mean ± standard deviation over {n} road realisations (seeds "
-                 f"{', '.join(map(str, result.seeds))}); reductions are positive when the ")
-                + 
-                f"controller is better than passive, paired on the same road. The paper "
-                f"reports one 20 s realisation; its reductions are printed as reductions.")
+    if result.settings.get("road_inside"):
+        over = ("Ours: one run per controller on the road inside the system (a RoadPlayback "
+                "FMU plays its own recorded road: every seed is the same road, so there is no "
+                "spread over roads, ± 0)")
+    else:
+        over = (f"Ours: mean ± standard deviation over {n} road realisations (seeds "
+                f"{', '.join(map(str, result.seeds))})")
+    rows.append(over + "; reductions are positive when the controller is better than "
+                "passive, paired on the same road. The paper reports one 20 s realisation; "
+                "its reductions are printed as reductions.")
     return "\n".join(rows)
 
 

@@ -245,17 +245,15 @@ def _read_values(path: Path, name: str, header, header_line: int, column: int,
     """The data rows as one float array and the line number of each, streamed in blocks
     (`cosim.input_files.read_numeric_csv`), up to the first row at or past ``until`` [s]."""
     from cosim.input_files import read_numeric_csv
-    stop = None
-    if until is not None:
-        first = []
-        scale = 1.0 if abscissa == "time" else _KMH_PER_MPS / speed_kmh  # s per m
+    first = []
+    scale = 1.0 if abscissa == "time" else _KMH_PER_MPS / (speed_kmh or 1.0)  # s per m
 
-        def stop(block):
-            if not first:
-                first.append(block[0, column])
-            return bool((block[-1, column] - first[0]) * scale >= until)
+    def covered(block) -> bool:  # the rows so far reach ``until``
+        if not first:
+            first.append(block[0, column])
+        return bool((block[-1, column] - first[0]) * scale >= until)
     return read_numeric_csv(path, "road CSV file", header_line=header_line, header=header,
-                            until=stop)
+                            until=None if until is None else covered)
 
 
 def _row(path: Path, lineno: int):
