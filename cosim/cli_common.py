@@ -2,6 +2,7 @@
 ``--set`` and ``--replace``. One grammar each, for every command that takes them."""
 from __future__ import annotations
 
+import argparse
 from pathlib import Path
 
 from cosim.car import DEFAULT_SYSTEM  # noqa: F401  (what --system defaults to)
@@ -46,3 +47,21 @@ def parse_set(items) -> dict:
 def parse_replace(items) -> dict:
     """``--replace component=PATH.fmu`` as ``{component: path}``."""
     return dict(split_assignment(i, "--replace", "COMPONENT=PATH.fmu") for i in items or ())
+
+
+class Given(argparse.Action):
+    """An option's value, stored as argparse stores it, and its name noted in the
+    namespace's ``given`` set: what was given on the command line, told apart from a
+    default that happens to be the same (a road option on a system without a road)."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        setattr(namespace, self.dest, values)
+        given = set(getattr(namespace, "given", None) or ())
+        given.add(self.dest)
+        namespace.given = given
+
+
+def given_options(args, dests) -> list:
+    """``["--road-class A", ...]``: those of ``dests`` given on the command line (`Given`)."""
+    given = getattr(args, "given", None) or ()
+    return [f"--{d.replace('_', '-')} {getattr(args, d)}" for d in dests if d in given]

@@ -535,7 +535,7 @@ def convergence_table(conv: dict) -> str:
 
 def add_parser(sub) -> None:
     """``mr-cosim compare``."""
-    from cosim.cli_common import DEFAULT_SYSTEM
+    from cosim.cli_common import DEFAULT_SYSTEM, Given
     p = sub.add_parser("compare", help="the paper's evaluation: passive, skyhook and combined "
                                        "on the same roads, beside the paper's numbers",
                        description="Run passive, skyhook and combined on the same ISO 8608 "
@@ -549,10 +549,11 @@ def add_parser(sub) -> None:
                         "RoadPlayback FMU, has one road: 1)")
     p.add_argument("--duration", type=float, default=20.0, help="per run [s] (default 20)")
     p.add_argument("--step", type=float, default=0.001, help="communication step [s]")
-    p.add_argument("--road-class", default=None, help="ISO 8608 class A..H (default: D)")
-    p.add_argument("--speed-kmh", type=float, default=None,
+    p.add_argument("--road-class", default="D", action=Given,
+                   help="ISO 8608 class A..H (default: D)")
+    p.add_argument("--speed-kmh", type=float, default=40.0, action=Given,
                    help="vehicle speed (default: 40)")
-    p.add_argument("--road-mode", default=None,
+    p.add_argument("--road-mode", default="delayed", action=Given,
                    choices=("delayed", "independent", "coherent"),
                    help="rear wheels on the front tracks delayed (default), or four "
                         "independent tracks, or left and right coherent as an isotropic "
@@ -584,9 +585,13 @@ def _cmd_compare(args) -> int:
     out = Path(args.out)
     command = "mr-cosim " + " ".join(sys.argv[1:]) if sys.argv[1:2] == ["compare"] else \
         f"mr-cosim compare --seeds {args.seeds} --duration {args.duration:g} --out {args.out}"
+    given = getattr(args, "given", None) or ()  # a road option given (Given), or None
+
+    def road(name):
+        return getattr(args, name) if name in given else None
     result = compare(system_path(args.system), seeds=args.seeds, duration=args.duration,
-                     step=args.step, road_class=args.road_class, speed_kmh=args.speed_kmh,
-                     road_mode=args.road_mode)
+                     step=args.step, road_class=road("road_class"),
+                     speed_kmh=road("speed_kmh"), road_mode=road("road_mode"))
     extra = {}
     if args.evidence:
         extra["evidence"] = evidence(args.system, seeds=args.evidence_seeds,

@@ -5,7 +5,8 @@ import json
 import sys
 from pathlib import Path
 
-from cosim.cli_common import DEFAULT_SYSTEM, parse_replace, parse_set, system_path
+from cosim.cli_common import (DEFAULT_SYSTEM, Given, given_options, parse_replace, parse_set,
+                               system_path)
 from cosim.errors import UsageError
 
 
@@ -29,17 +30,18 @@ def add_parser(sub) -> None:
                    help="a system that is not the car: a CSV (time first, one column per "
                         "system input) that feeds the system's own inputs, linearly "
                         "interpolated")
-    p.add_argument("--road-class", default=None, help="ISO 8608 class A..H (default: D)")
-    p.add_argument("--speed-kmh", type=float, default=None,
+    p.add_argument("--road-class", default="D", action=Given,
+                   help="ISO 8608 class A..H (default: D)")
+    p.add_argument("--speed-kmh", type=float, default=40.0, action=Given,
                    help="vehicle speed (default: 40)")
-    p.add_argument("--seed", type=int, default=None, help="road seed (default: 1)")
-    p.add_argument("--road-mode", default=None,
+    p.add_argument("--seed", type=int, default=1, action=Given, help="road seed (default: 1)")
+    p.add_argument("--road-mode", default="delayed", action=Given,
                    choices=("delayed", "independent", "coherent"),
                    help="independent left and right tracks, the rear wheels on the front "
                         "tracks delayed (default, the paper's); or four independent tracks; "
                         "or left and right coherent as an isotropic road (Dodds & Robson "
                         "1973), the rear wheels on them delayed")
-    p.add_argument("--road-csv", help="a measured road profile (CSV) instead of ISO 8608")
+    p.add_argument("--road-csv", action=Given, help="a measured road profile (CSV) instead of ISO 8608")
     p.add_argument("--duration", type=float, default=20.0, help="simulated time [s] (default 20)")
     p.add_argument("--step", type=float, default=0.001, help="communication step [s] "
                                                              "(default 0.001)")
@@ -75,14 +77,8 @@ def add_parser(sub) -> None:
 
 
 
-#: The road options and their defaults (None on the command line: not given).
-_ROAD_OPTIONS = {"road_class": "D", "speed_kmh": 40.0, "seed": 1, "road_mode": "delayed",
-                 "road_csv": None}
-
-
-def _given_road_options(args) -> list:
-    return [f"--{k.replace('_', '-')} {getattr(args, k)}" for k in _ROAD_OPTIONS
-            if getattr(args, k) is not None]
+#: The options that make the car's road.
+_ROAD_OPTIONS = ("road_class", "speed_kmh", "seed", "road_mode", "road_csv")
 
 
 def _road_from_args(args, duration: float):
@@ -105,10 +101,7 @@ def _cmd_run(args) -> int:
     from cosim.master import Execution, TableInputs, run_guarded
     from cosim.figures import check_dpi
     out = Path(args.out)
-    given = _given_road_options(args)  # before the defaults are filled in
-    for key, default in _ROAD_OPTIONS.items():
-        if getattr(args, key) is None and key != "road_csv":
-            setattr(args, key, default)
+    given = given_options(args, _ROAD_OPTIONS)
     check_dpi(args.dpi)
     system = system_path(args.system)
     kind = {}
