@@ -61,12 +61,13 @@ class RoadInputs:
     names = TRACK_COLUMNS
 
     def __init__(self, road=None):
-        from cosim.road import RoadProfile
-        if road is not None and not isinstance(road, RoadProfile):
+        # a RoadProfile, or anything that has its time axis and samples itself like one
+        if road is not None and not (callable(getattr(road, "sample", None))
+                                     and np.ndim(getattr(road, "time", None)) == 1):
             from cosim.errors import UsageError
             raise UsageError(f"road must be a cosim.road.RoadProfile (generate_road, "
-                             f"read_road_csv) or None (a flat road) but was {road!r} "
-                             f"({type(road).__name__})")
+                             f"read_road_csv; or an object with its time and sample(times)) "
+                             f"or None (a flat road) but was {road!r} ({type(road).__name__})")
         self.road = road
         self.span = (-np.inf, np.inf) if road is None else (float(road.time[0]),
                                                               float(road.time[-1]))

@@ -93,11 +93,14 @@ _SCHEDULER = re.compile(r"^(?:(?P<scheme>tcp|tls|ws|wss|ucx)://)?"
 
 def check_scheduler(address) -> Optional[str]:
     """``address`` of a dask scheduler as given (None stays None: a local cluster), if it
-    has the form ``[tcp|tls|ws|wss|ucx://]host:port`` with a port from 1 to 65535; else
+    has the form ``[tcp|tls|ws|wss|ucx://]host:port`` with a port from 1 to 65535 (or is
+    dask's ``inproc://`` address of a scheduler in this process); else
     a `UsageError` naming the form and the value, at once (dask would try to connect for
     its whole timeout, 60 s by default, before saying the address is wrong)."""
     if address is None:
         return None
+    if isinstance(address, str) and address.startswith("inproc://") and address[9:]:
+        return address  # a scheduler in this process (dask's own address for it)
     match = _SCHEDULER.match(address) if isinstance(address, str) else None
     if match is None or not 1 <= int(match.group("port")) <= 65535:
         raise UsageError(f"scheduler (--scheduler) must be a dask scheduler's address "

@@ -85,7 +85,8 @@ def test_a_system_that_is_not_a_path_is_named(system, shown, call):
                                          ({"time": [0, 1]}, r"\{'time': \[0, 1\]\} \(dict\)")])
 def test_a_road_that_is_not_a_road_profile_is_named(system_ssp, road, shown):
     with pytest.raises(UsageError, match=r"^road must be a cosim\.road\.RoadProfile "
-                                         r"\(generate_road, read_road_csv\) or None \(a flat "
+                                         r"\(generate_road, read_road_csv; or an object with "
+                                         r"its time and sample\(times\)\) or None \(a flat "
                                          r"road\) but was " + shown + "$"):
         _car(system_ssp, road=road)
 

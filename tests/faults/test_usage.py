@@ -103,7 +103,8 @@ def test_the_scheduler_check(address):
 
 
 @pytest.mark.parametrize("address", ["tcp://scheduler-host:8786", "localhost:8786",
-                                     "tls://10.0.0.1:8786", "tcp://[::1]:8786"])
+                                     "tls://10.0.0.1:8786", "tcp://[::1]:8786",
+                                     "inproc://192.0.2.2/6586/1"])
 def test_the_scheduler_check_takes_dask_addresses(address):
     from cosim.sweep.cluster import check_scheduler
     assert check_scheduler(address) == address
