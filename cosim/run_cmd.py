@@ -5,7 +5,8 @@ import json
 import sys
 from pathlib import Path
 
-from cosim.cli_common import DEFAULT_SYSTEM, parse_replace, parse_set, system_path
+from cosim.cli_common import (DEFAULT_SYSTEM, Given, given_options, parse_replace, parse_set,
+                               system_path)
 from cosim.errors import UsageError
 
 
@@ -29,16 +30,18 @@ def add_parser(sub) -> None:
                    help="a system that is not the car: a CSV (time first, one column per "
                         "system input) that feeds the system's own inputs, linearly "
                         "interpolated")
-    p.add_argument("--road-class", default="D", help="ISO 8608 class A..H (default: D)")
-    p.add_argument("--speed-kmh", type=float, default=40.0, help="vehicle speed (default: 40)")
-    p.add_argument("--seed", type=int, default=1, help="road seed (default: 1)")
-    p.add_argument("--road-mode", default="delayed",
+    p.add_argument("--road-class", default="D", action=Given,
+                   help="ISO 8608 class A..H (default: D)")
+    p.add_argument("--speed-kmh", type=float, default=40.0, action=Given,
+                   help="vehicle speed (default: 40)")
+    p.add_argument("--seed", type=int, default=1, action=Given, help="road seed (default: 1)")
+    p.add_argument("--road-mode", default="delayed", action=Given,
                    choices=("delayed", "independent", "coherent"),
                    help="independent left and right tracks, the rear wheels on the front "
                         "tracks delayed (default, the paper's); or four independent tracks; "
                         "or left and right coherent as an isotropic road (Dodds & Robson "
                         "1973), the rear wheels on them delayed")
-    p.add_argument("--road-csv", help="a measured road profile (CSV) instead of ISO 8608")
+    p.add_argument("--road-csv", action=Given, help="a measured road profile (CSV) instead of ISO 8608")
     p.add_argument("--duration", type=float, default=20.0, help="simulated time [s] (default 20)")
     p.add_argument("--step", type=float, default=0.001, help="communication step [s] "
                                                              "(default 0.001)")
@@ -74,12 +77,17 @@ def add_parser(sub) -> None:
 
 
 
+#: The options that make the car's road.
+_ROAD_OPTIONS = ("road_class", "speed_kmh", "seed", "road_mode", "road_csv")
+
+
 def _road_from_args(args, duration: float):
     from cosim.road import generate_road
     from cosim.road_csv import read_road_csv
-    if args.road_csv:
-        return read_road_csv(args.road_csv, speed_kmh=args.speed_kmh)
     # one step more than the run, so that the last communication point is covered exactly
+    if args.road_csv:
+        return read_road_csv(args.road_csv, speed_kmh=args.speed_kmh,
+                             until=duration + args.step)
     return generate_road(args.road_class, args.speed_kmh, duration=duration + args.step,
                          dt=args.step, seed=args.seed, mode=args.road_mode)
 
@@ -111,6 +119,7 @@ def _cmd_run(args) -> int:
     from cosim.master import Execution, TableInputs, run_guarded
     from cosim.figures import check_dpi
     out = Path(args.out)
+    given = given_options(args, _ROAD_OPTIONS)
     check_dpi(args.dpi)
     system = system_path(args.system)
     kind = {}
@@ -129,17 +138,25 @@ def _cmd_run(args) -> int:
                              if ex.system.inputs else "is inside it (a RoadPlayback FMU)")
                     raise UsageError(f"--input {args.input}: {system} is the car, whose road "
                                      f"{where}; --input feeds a system that is not the car")
+                if not ex.system.inputs and given:
+                    raise UsageError(f"{', '.join(given)}: {system} has "
+                                     "its road inside it (a RoadPlayback FMU, no road "
+                                     "inputs), which no road option changes; leave them out, "
+                                     "or run a system that takes its road as inputs "
+                                     "(fmus/FullVehicle.ssp)")
                 road = _road_from_args(args, args.duration) if ex.system.inputs else None
                 return car.run_on(ex, scenario=args.scenario or "combined", road=road,
                                   **common)
             kind["car"] = False
-            if args.road_csv:
-                raise UsageError(f"--road-csv {args.road_csv}: {system} is not the car (it has "
-                                 "no 'vehicle' component); feed its inputs with --input CSV")
+            if given:
+                raise UsageError(f"{', '.join(given)}: {system} is not the "
+                                 "car (it has no 'vehicle' component), so it has no road; feed "
+                                 "its inputs with --input CSV")
             inputs = None
             if args.input:
-                from fmpy.util import read_csv
-                inputs = TableInputs(read_csv(args.input), source=str(args.input))
+                from cosim.input_files import read_input_csv
+                inputs = TableInputs(read_input_csv(args.input, until=args.duration + args.step),
+                                     source=str(args.input))
             return ex.run(scenario=args.scenario, inputs=inputs, **common)
 
     try:
