@@ -165,6 +165,10 @@ _STATIC: Dict[str, Tuple[str, str]] = {
         "implementation\": sources/ or binaries/<platform>/<modelIdentifier>.<dll|so|dylib>"),
     "platforms": (
         "info", "FMI 2.0.4 §2.3: the binaries/ folders and sources/ in the FMU"),
+    "container platforms": (
+        "error", "FMI 2.0.4 §2.3: binaries/<platform> holds the FMU's implementation for that "
+        "platform; a container FMU (fmpy's, resources/container.json) implements a platform "
+        "only if every FMU it holds has a binary for it"),
     "capabilities": (
         "info", "FMI 2.0.4 §4.3.1: the capability flags of CoSimulation"),
     "binary for this platform": (
@@ -1102,13 +1106,24 @@ def _capabilities_text(m: _Model) -> str:
 
 def _binaries(names: List[str], mid: str) -> Dict[str, str]:
     """``{platform: library path}`` of ``binaries/<platform>/<mid>.<dll|so|dylib>``."""
-    out = {}
-    for n in names:
-        parts = n.split("/")
-        if len(parts) == 3 and parts[0] == "binaries" and parts[1] \
-                and parts[2] in (f"{mid}.dll", f"{mid}.so", f"{mid}.dylib"):
-            out[parts[1]] = n
-    return out
+    from cosim.export import binary_platforms
+    return binary_platforms(names, mid)
+
+
+def _check_container_platforms(names: List[str], binaries: Dict[str, str],
+                               components) -> Tuple[List[str], str]:
+    """Every platform of a container FMU's binaries/ in every FMU it holds."""
+    from cosim.export import missing_platforms
+    lacking: Dict[Tuple[str, str], List[str]] = {}  # (platform, binary) -> components
+    for platform, name, binary in missing_platforms(names, binaries, components):
+        lacking.setdefault((platform, binary), []).append(name)
+    problems = [f"{platform}: the container declares it (binaries/{platform}/), but its "
+                f"component{'s' if len(who) > 1 else ''} {', '.join(who)} "
+                f"{'have' if len(who) > 1 else 'has'} no binary for it ({binary})"
+                for (platform, binary), who in lacking.items()]
+    held = ", ".join(sorted(binaries)) or "no platform"
+    return problems, (f"{held}: each in all {len(components)} components "
+                      f"({', '.join(str(c.get('name', c['path'])) for c in components)})")
 
 
 _SCHEMA_CACHE: dict = {}
@@ -1241,6 +1256,15 @@ def _static_checks(path: Path, out: _Checks):
                 ".<dll|so|dylib>: the FMU has no implementation")
     out.add("platforms", "pass", (", ".join(sorted(binaries)) or "no binary")
             + ("; C sources in sources/" if sources else ""))
+    from cosim.export import container_components
+    with zipfile.ZipFile(path) as z:
+        components = container_components(z)
+    if components is None:
+        out.add("container platforms", "skip", "not run: not a container FMU (no "
+                "resources/container.json listing component FMUs)")
+    else:
+        out.run("container platforms",
+                lambda: _check_container_platforms(names, binaries, components))
     if model.cs is None:
         out.skip(STATIC_CHECKS[-2:], "no CoSimulation element")
         return model, "no FMI 2.0 co-simulation interface"

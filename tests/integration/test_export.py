@@ -124,6 +124,29 @@ def test_the_container_validates_and_has_the_road_inputs_outputs_and_scenario(co
     assert by["damper_FL.passive"].start == "true" and by["controller.strategy"].start == "0"
 
 
+def test_the_container_declares_only_the_platforms_every_component_has(container, system_ssp):
+    """fmpy brings its container library for linux64, win64 and darwin64; the exported FMU
+    keeps a platform only where every component FMU of the system has a binary (read here
+    from the component FMUs themselves)."""
+    from fmpy import read_model_description
+
+    from cosim.system import open_system
+    held = None
+    with open_system(system_ssp) as sysd:
+        for component in sysd.components:
+            mid = read_model_description(str(component.fmu)).coSimulation.modelIdentifier
+            with zipfile.ZipFile(component.fmu) as z:
+                platforms = {n.split("/")[1] for n in z.namelist()
+                             if n.startswith("binaries/") and n.count("/") == 2
+                             and n.rsplit("/", 1)[1].split(".")[0] == mid}
+            held = platforms if held is None else held & platforms
+    with zipfile.ZipFile(container) as z:
+        declared = {n.split("/")[1] for n in z.namelist()
+                    if n.startswith("binaries/") and n.count("/") == 2
+                    and n.rsplit("/", 1)[1].startswith("container_fmu.")}
+    assert declared and declared == held
+
+
 def test_exchange_order_reads_every_output_before_the_inputs_it_depends_on_change():
     c = [Connection("plant", "x", "ctrl", "x"),     # 0: plant.x depends on nothing
          Connection("plant", "a", "ctrl", "a"),     # 1: plant.a depends on plant.F

@@ -1111,3 +1111,36 @@ def test_excite_drives_the_inputs_and_our_fmus_still_pass(fmu_dir, lag, tmp_path
         if c["status"] == "fail" and c["severity"] == "error"]
     assert "Real inputs excited around their start values" in \
         _checks(report["files"][1])["simulation"]["message"]
+
+
+def test_a_container_that_declares_a_platform_one_of_its_fmus_lacks(lag, private_tmp):
+    """An fmpy container FMU (resources/container.json) with its library for win64 and
+    darwin64, whose component b has no darwin64 binary: an error naming the platform and
+    the component; win64, which both components have, is no problem."""
+    config = {"components": [
+        {"name": "a", "path": "A", "modelIdentifier": "Inner", "fmiMajorVersion": "2"},
+        {"name": "b", "path": "B", "modelIdentifier": "Inner", "fmiMajorVersion": "2"}]}
+    fmu = lag("Box", binary=False, extra={
+        "binaries/win64/Lag.dll": b"MZ", "binaries/darwin64/Lag.dylib": b"\xcf\xfa",
+        "resources/container.json": json.dumps(config),
+        "resources/A/binaries/win64/Inner.dll": b"MZ",
+        "resources/A/binaries/darwin64/Inner.dylib": b"\xcf\xfa",
+        "resources/B/binaries/win64/Inner.dll": b"MZ"})
+    entry = validate([fmu])["files"][0]
+    assert set(_failed(entry, "error")) == {"container platforms"}
+    message = _checks(entry)["container platforms"]["message"]
+    assert message.splitlines()[1:] == [
+        "darwin64: the container declares it (binaries/darwin64/), but its component b has "
+        "no binary for it (resources/B/binaries/darwin64/Inner.dylib)"]
+    # the same container with b's darwin64 binary: nothing to report
+    fmu = lag("Box2", binary=False, extra={
+        "binaries/win64/Lag.dll": b"MZ", "resources/container.json": json.dumps(config),
+        "resources/A/binaries/win64/Inner.dll": b"MZ",
+        "resources/B/binaries/win64/Inner.dll": b"MZ"})
+    check = _checks(validate([fmu])["files"][0])["container platforms"]
+    assert check["status"] == "pass" and check["message"].startswith("win64: each in all 2")
+
+
+def test_an_fmu_that_is_no_container_skips_the_container_check(lag, private_tmp):
+    check = _checks(validate([lag("Plain")])["files"][0])["container platforms"]
+    assert check["status"] == "skip" and "not a container FMU" in check["message"]
