@@ -25,10 +25,21 @@ names the variable, the allowed range and the value; the call that cannot procee
 ``fmi2DoStep``, returns ``fmi2Discard`` and leaves the state untouched, so the
 instance stays valid: a master can fix the value, restore a saved FMU state, or
 free the instance. See :class:`ErrorLatch`.
+
+The host's process at exit
+--------------------------
+pythonfmu 0.7.0's library writes into freed memory when a process exits with the library
+still loaded: glibc aborts the host sometimes ("corrupted double-linked list"). Every
+slave calls :func:`guard_the_host` in ``__init__``; it makes the FMU release pythonfmu's
+state itself before that can happen, in any host (see the function).
 """
 from __future__ import annotations
 
+import atexit
+import ctypes
 import math
+import os
+import sys
 from dataclasses import dataclass
 from operator import itemgetter
 from typing import Callable, Iterable, Optional
@@ -37,7 +48,7 @@ from pythonfmu import Boolean, Fmi2Causality, Fmi2Variability, Integer, Real
 from pythonfmu.enums import Fmi2Status
 
 __all__ = ["Var", "Item", "Enumeration", "item_list", "declare", "ErrorLatch", "check_finite",
-           "install_fast_real_io", "UNITS"]
+           "install_fast_real_io", "guard_the_host", "UNITS"]
 
 # Unit definitions used by the project's FMUs, as FMI 2.0 BaseUnit exponents.
 UNITS = {
@@ -338,3 +349,94 @@ def install_fast_real_io(slave, input_names, store, output_names, fetch, on_set=
 
     slave.get_real = get_real
     slave.set_real = set_real
+
+
+# ------------------------------------------------------- pythonfmu's PyState at process exit
+# pythonfmu 0.7.0 (since NTNU-IHB/PythonFMU#213) keeps a static ``std::shared_ptr<PyState>``
+# in its library and resets it from the library's destructor (``onLibraryUnload`` ->
+# the exported ``finalizePythonInterpreter``). A library that dlclose unloads runs that
+# destructor first and is fine. The first pythonfmu library of a process is never unloaded
+# (its STB_GNU_UNIQUE symbols make it NODELETE), so it is finalised at exit, where glibc
+# runs the shared_ptr's own destructor (an exit handler: it frees the control block)
+# before the library's destructor, which then decrements a count in the freed block: a
+# write into a free chunk that glibc may later find corrupt and abort on
+# (NTNU-IHB/PythonFMU#228). The FMU itself can prevent it: Python's atexit callbacks run
+# inside ``Py_FinalizeEx``, and
+#
+# * in a Python host (fmpy, libcosimpy, ...) that is before the process's exit handlers,
+#   with every shared_ptr alive: resetting it there (``finalizePythonInterpreter``) frees
+#   the PyState once, properly, and leaves nothing for the exit handlers to free again;
+# * in a host that is not Python, pythonfmu's own PyState made the interpreter, and
+#   finalises it from the shared_ptr's destructor: resetting the pointer from inside
+#   (the count is already 0: nothing is freed twice) leaves it empty, so the library's
+#   destructor finds nothing.
+#
+# The callback must call into the library only while it is loaded where it was when the
+# instance was made; it asks /proc/self/maps rather than dlopen, which could wait forever
+# on the loader's lock if a host thread unloads a library and waits for this finalisation.
+_exit_hooks: dict = {}  # address of finalizePythonInterpreter -> (inode, file) of its mapping
+
+
+def _mapping(address: int):
+    """``(inode, file)`` of the mapping of /proc/self/maps that holds ``address``, or
+    None."""
+    try:
+        with open("/proc/self/maps") as maps:
+            for line in maps:
+                fields = line.split(maxsplit=5)
+                low, high = (int(x, 16) for x in fields[0].split("-"))
+                if low <= address < high and len(fields) == 6:
+                    # a host may delete the unpacked FMU while it is loaded (fmuCheck does)
+                    return fields[4], fields[5].strip().removesuffix(" (deleted)")
+    except OSError:
+        pass
+    return None
+
+
+def _release_python_states() -> None:
+    for address, where in list(_exit_hooks.items()):
+        if _mapping(address) != where:
+            continue  # the library was unloaded (its destructor ran first: nothing to do)
+        ctypes.CFUNCTYPE(None)(address)()  # pythonfmu: ``pyState = nullptr``
+        del _exit_hooks[address]
+
+
+def _library_of(slave):
+    """The loaded pythonfmu library of ``slave`` (``binaries/linux64/<class name>.so``
+    beside its ``resources/`` folder), as a ctypes library, or None."""
+    resources = getattr(slave, "resources", None)
+    if not resources:
+        return None
+    path = os.path.join(os.path.dirname(os.path.normpath(resources)), "binaries", "linux64",
+                        type(slave).__name__ + ".so")
+    try:
+        return ctypes.CDLL(path, mode=os.RTLD_NOLOAD | os.RTLD_LAZY)
+    except OSError:  # not there, or not loaded (a slave made without its FMU)
+        return None
+
+
+def guard_the_host(slave) -> None:
+    """Make pythonfmu's state go before the library's destructor can write into freed
+    memory at the host's exit (see above); call it in ``__init__`` after
+    ``super().__init__(**kwargs)``. Linux only (on Windows the library's ``DllMain`` runs
+    before its static destructors); nothing happens for a slave made outside an FMU."""
+    if not sys.platform.startswith("linux"):
+        return
+    library = _library_of(slave)
+    if library is None:
+        return
+    try:
+        address = ctypes.cast(library.finalizePythonInterpreter, ctypes.c_void_p).value
+    except AttributeError:  # a pythonfmu without the hook keeps no such pointer
+        address = None
+    finally:
+        import _ctypes
+        _ctypes.dlclose(library._handle)  # RTLD_NOLOAD counted a reference: give it back
+    if address is None or address in _exit_hooks:
+        return
+    where = _mapping(address)
+    if where is None:
+        return
+    if not _exit_hooks:
+        atexit.register(_release_python_states)
+    _exit_hooks[address] = where

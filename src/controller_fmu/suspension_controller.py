@@ -26,7 +26,7 @@ from pythonfmu import DefaultExperiment, Fmi2Slave
 from controller_fmu import control_laws as laws
 from controller_fmu import observer as obs
 from controller_fmu._fmi import (Enumeration, ErrorLatch, Item, Var, check_finite, declare,
-                                 install_fast_real_io)
+                                 guard_the_host, install_fast_real_io)
 
 CORNERS = ("FL", "FR", "RL", "RR")
 #: The declared min of a parameter that must be > 0 (FMI's min is inclusive): the next
@@ -170,6 +170,7 @@ class SuspensionController(Fmi2Slave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
+        guard_the_host(self)  # pythonfmu's exit-time defect (fmi_slave_support)
         cp, op = laws.ControllerParams(), obs.ObserverParams()
         self.strategy = int(cp.strategy)
         self.alpha, self.i_min, self.i_max, self.gamma = cp.alpha, cp.i_min, cp.i_max, cp.gamma

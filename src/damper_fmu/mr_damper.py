@@ -8,7 +8,8 @@ from pythonfmu import DefaultExperiment, Fmi2Slave
 from pythonfmu.enums import Fmi2Status
 
 from damper_fmu import physics
-from damper_fmu._fmi import ErrorLatch, Var, check_finite, declare, install_fast_real_io
+from damper_fmu._fmi import (ErrorLatch, Var, check_finite, declare, guard_the_host,
+                             install_fast_real_io)
 
 _DESCRIPTIONS = {
     "alpha_0": "Amplitude of the tanh term of eq. (11) at 0 A",
@@ -61,6 +62,7 @@ class MRDamper(Fmi2Slave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
+        guard_the_host(self)  # pythonfmu's exit-time defect (fmi_slave_support)
         defaults = physics.DamperParams()
         for f in fields(defaults):
             setattr(self, f.name, getattr(defaults, f.name))

@@ -15,7 +15,7 @@ import os
 from pythonfmu import DefaultExperiment, Fmi2Slave
 from pythonfmu.enums import Fmi2Status
 
-from road_fmu._fmi import ErrorLatch, Var, declare
+from road_fmu._fmi import ErrorLatch, Var, declare, guard_the_host
 from road_fmu.table import TRACKS, read_table
 
 #: File name of the profile inside the FMU's resources folder.
@@ -36,6 +36,7 @@ class RoadPlayback(Fmi2Slave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
+        guard_the_host(self)  # pythonfmu's exit-time defect (fmi_slave_support)
         self._table = read_table(os.path.join(self.resources, TABLE_FILE))
         meta = self._table.meta
         source = meta.get("source") or "road profile"

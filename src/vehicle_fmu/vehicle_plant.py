@@ -10,7 +10,8 @@ import numpy as np
 from pythonfmu import DefaultExperiment, Fmi2Slave
 
 from vehicle_fmu import physics
-from vehicle_fmu._fmi import ErrorLatch, Var, check_finite, declare, install_fast_real_io
+from vehicle_fmu._fmi import (ErrorLatch, Var, check_finite, declare, guard_the_host,
+                              install_fast_real_io)
 
 _DESCRIPTIONS = {
     "sprung_mass": "Body (sprung) mass M",
@@ -100,6 +101,7 @@ class VehiclePlant(Fmi2Slave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
+        guard_the_host(self)  # pythonfmu's exit-time defect (fmi_slave_support)
         defaults = physics.VehicleParams()
         for f in fields(defaults):
             setattr(self, f.name, getattr(defaults, f.name))
