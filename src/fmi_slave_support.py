@@ -26,12 +26,14 @@ names the variable, the allowed range and the value; the call that cannot procee
 instance stays valid: a master can fix the value, restore a saved FMU state, or
 free the instance. See :class:`ErrorLatch`.
 
-The host's process at exit
---------------------------
-pythonfmu 0.7.0's library writes into freed memory when a process exits with the library
-still loaded: glibc aborts the host sometimes ("corrupted double-linked list"). Every
-slave calls :func:`guard_the_host` in ``__init__``; it makes the FMU release pythonfmu's
-state itself before that can happen, in any host (see the function).
+Two more defects of pythonfmu 0.7.0's library
+---------------------------------------------
+It writes into freed memory when a process exits with the library still loaded (glibc
+aborts the host sometimes: "corrupted double-linked list"), and it keeps the pointer to
+the host's ``fmi2CallbackFunctions`` instead of a copy, so a host that passes a struct
+that does not outlive ``fmi2Instantiate`` (fmpy's container FMU does) crashes at the
+instance's next log message. Every slave calls :func:`guard_the_host` in ``__init__``,
+which works around both from here (see the function).
 """
 from __future__ import annotations
 
@@ -415,11 +417,17 @@ def _library_of(slave):
         return None
 
 
-def guard_the_host(slave) -> None:
-    """Make pythonfmu's state go before the library's destructor can write into freed
-    memory at the host's exit (see above); call it in ``__init__`` after
-    ``super().__init__(**kwargs)``. Linux only (on Windows the library's ``DllMain`` runs
-    before its static destructors); nothing happens for a slave made outside an FMU."""
+def guard_the_host(slave, kwargs: dict) -> None:
+    """Work around pythonfmu 0.7.0's two defects that can crash the host: call it in
+    ``__init__`` right after ``super().__init__(**kwargs)``, with those ``kwargs``.
+
+    * The library's state goes before its destructor can write into freed memory at the
+      host's exit (see above). Linux only: on Windows the library's ``DllMain`` runs
+      before its static destructors.
+    * The instance logs through a copy of the host's callbacks (see `_own_callbacks`).
+
+    Nothing happens for a slave made outside an FMU (no library loaded for it)."""
+    _own_callbacks(kwargs.get("logger"), kwargs.get("instance_name"))
     if not sys.platform.startswith("linux"):
         return
     library = _library_of(slave)
@@ -440,3 +448,51 @@ def guard_the_host(slave) -> None:
     if not _exit_hooks:
         atexit.register(_release_python_states)
     _exit_hooks[address] = where
+
+
+# ------------------------------------------------ the host's callbacks, copied for the FMU
+# pythonfmu 0.7.0's fmi2Instantiate makes a logger object (``Fmi2Logger``, which the slave
+# receives as the ``logger`` keyword: its address) that keeps the host's
+# ``const fmi2CallbackFunctions*`` and calls ``f_->logger`` for every message it forwards.
+# fmpy 0.3.32's container FMU passes a struct on its own stack, which is gone when
+# fmi2Instantiate returns: the next message of the instance calls whatever lies there
+# (with logging on: SIGSEGV on a refused fmi2DoStep). The struct is valid while the
+# slave's ``__init__`` runs, so the slave copies it into memory of its own and points the
+# logger at the copy. The layout of pythonfmu 0.7.0's ``Fmi2Logger`` (g++ on x86_64):
+# vtable pointer, ``bool debugLogging_``, ``std::string instanceName_`` at 16 (data
+# pointer, length), ``std::vector<std::string> categories_`` at 48, ``f_`` at 72. It is
+# checked before anything is written: the pythonfmu version, and the instance name where
+# that string must be.
+_PYTHONFMU_LOGGER_LAYOUT = {"0.7.0": (16, 72)}  # version -> offsets of instanceName_, f_
+_CALLBACK_FIELDS = 5  # logger, allocateMemory, freeMemory, stepFinished, componentEnvironment
+_callback_copies: dict = {}  # logger address -> the copy its f_ points at
+
+
+def _own_callbacks(logger, instance_name) -> bool:
+    """Point pythonfmu's logger object (address ``logger``) at a copy of the host's
+    callbacks that lives as long as this process; True if it does (now or already)."""
+    try:
+        from pythonfmu import __version__ as version
+    except ImportError:
+        return False
+    layout = _PYTHONFMU_LOGGER_LAYOUT.get(version)
+    if (layout is None or not isinstance(logger, int) or logger <= 0
+            or not isinstance(instance_name, str) or ctypes.sizeof(ctypes.c_void_p) != 8):
+        return False
+    name_at, callbacks_at = layout
+    data = ctypes.c_void_p.from_address(logger + name_at).value
+    length = ctypes.c_size_t.from_address(logger + name_at + 8).value
+    name = instance_name.encode("utf-8")
+    if not data or length != len(name) or ctypes.string_at(data, length) != name:
+        return False  # not the layout this code knows: leave the object alone
+    field = ctypes.c_void_p.from_address(logger + callbacks_at)
+    copy = _callback_copies.get(logger)
+    if copy is not None and field.value == ctypes.addressof(copy):
+        return True  # fmi2Reset: a new slave for the same instance
+    if not field.value:
+        return False
+    copy = (ctypes.c_void_p * _CALLBACK_FIELDS).from_buffer_copy(
+        ctypes.string_at(field.value, _CALLBACK_FIELDS * ctypes.sizeof(ctypes.c_void_p)))
+    _callback_copies[logger] = copy
+    field.value = ctypes.addressof(copy)
+    return True
