@@ -376,6 +376,15 @@ def install_fast_real_io(slave, input_names, store, output_names, fetch, on_set=
 # The callback must call into the library only while it is loaded where it was when the
 # instance was made; it asks /proc/self/maps rather than dlopen, which could wait forever
 # on the loader's lock if a host thread unloads a library and waits for this finalisation.
+#
+# That leaves one case: a host that is not Python and exits with a pythonfmu library loaded
+# that did not make the interpreter (the container's second component, when the host never
+# frees the container): its shared_ptr's exit handler runs before the interpreter is
+# finalised, so no Python code can come first. There (no ``sys.orig_argv``: the process
+# did not start as a Python program) the slave also registers the library's own
+# ``finalizePythonInterpreter`` as a C exit handler: registered after the library's static
+# destructor, it runs before it, with no Python needed; the library is made NODELETE
+# (dlopen RTLD_NOLOAD | RTLD_NODELETE), so the handler's code is there at exit.
 _exit_hooks: dict = {}  # address of finalizePythonInterpreter -> (inode, file) of its mapping
 
 
@@ -403,16 +412,18 @@ def _release_python_states() -> None:
         del _exit_hooks[address]
 
 
-def _library_of(slave):
+def _library_of(slave, keep: bool = False):
     """The loaded pythonfmu library of ``slave`` (``binaries/linux64/<class name>.so``
-    beside its ``resources/`` folder), as a ctypes library, or None."""
+    beside its ``resources/`` folder), as a ctypes library, or None; ``keep``: made
+    NODELETE (never unloaded before the process exits)."""
     resources = getattr(slave, "resources", None)
     if not resources:
         return None
     path = os.path.join(os.path.dirname(os.path.normpath(resources)), "binaries", "linux64",
                         type(slave).__name__ + ".so")
     try:
-        return ctypes.CDLL(path, mode=os.RTLD_NOLOAD | os.RTLD_LAZY)
+        return ctypes.CDLL(path, mode=os.RTLD_NOLOAD | os.RTLD_LAZY
+                           | (os.RTLD_NODELETE if keep else 0))
     except OSError:  # not there, or not loaded (a slave made without its FMU)
         return None
 
@@ -430,7 +441,8 @@ def guard_the_host(slave, kwargs: dict) -> None:
     _own_callbacks(kwargs.get("logger"), kwargs.get("instance_name"))
     if not sys.platform.startswith("linux"):
         return
-    library = _library_of(slave)
+    embedded = getattr(sys, "orig_argv", None) == []  # the interpreter not a program's
+    library = _library_of(slave, keep=embedded)
     if library is None:
         return
     try:
@@ -448,6 +460,11 @@ def guard_the_host(slave, kwargs: dict) -> None:
     if not _exit_hooks:
         atexit.register(_release_python_states)
     _exit_hooks[address] = where
+    if embedded:
+        cxa_atexit = ctypes.CDLL(None).__cxa_atexit
+        cxa_atexit.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p]
+        cxa_atexit.restype = ctypes.c_int
+        cxa_atexit(address, None, None)  # void (void) called with one ignored argument
 
 
 # ------------------------------------------------ the host's callbacks, copied for the FMU

@@ -31,6 +31,7 @@ What the tests establish:
   fmpy's numbers for it bit for bit.
 """
 import argparse
+import collections
 import json
 import os
 import shutil
@@ -320,7 +321,9 @@ def test_the_native_and_the_python_container_give_the_same_numbers(native_contai
 C_HOST = r"""
 /* A minimal FMI 2.0 co-simulation host, no Python in the process: instantiate, set the
  * inputs (held), initialise, N steps of H, print the outputs after the last step.
- *   host UNZIPPED MODEL_IDENTIFIER GUID N_STEPS H N_IN VR=VALUE... VR...              */
+ *   host UNZIPPED MODEL_IDENTIFIER GUID N_STEPS H N_IN VR=VALUE... VR...
+ * N_STEPS < 0: instantiate with logging on, call fmi2DoStep before initialisation (a
+ * call FMI 2.0 does not allow), print "early doStep: <status>", free, unload.        */
 #include <dlfcn.h>
 #include <stdarg.h>
 #include <stdio.h>
@@ -354,12 +357,13 @@ int main(int argc, char **argv) {
     fmi2CallbackFunctions cb = {logger, calloc, free, NULL, NULL};
     fmi2ValueReference in_vr[64], out_vr[64];
     fmi2Real in[64], out[64];
-    int n_in, n_out, i, k, n_steps;
+    int n_in, n_out, i, k, n_steps, early;
     double h;
     void *lib;
     fmi2Component c;
     if (argc < 7) return 2;
     n_steps = atoi(argv[4]);
+    early = n_steps < 0;
     h = atof(argv[5]);
     n_in = atoi(argv[6]);
     n_out = argc - 7 - n_in;
@@ -380,8 +384,15 @@ int main(int argc, char **argv) {
         LOAD(fmi2Instantiate) LOAD(fmi2SetupExperiment) LOAD(fmi2EnterInitializationMode)
         LOAD(fmi2ExitInitializationMode) LOAD(fmi2SetReal) LOAD(fmi2GetReal)
         LOAD(fmi2DoStep) LOAD(fmi2Terminate) LOAD(fmi2FreeInstance)
-        c = fmi2Instantiate("car", fmi2CoSimulation, argv[3], uri, &cb, fmi2False, fmi2False);
+        c = fmi2Instantiate("car", fmi2CoSimulation, argv[3], uri, &cb, fmi2False,
+                            early ? fmi2True : fmi2False);
         if (c == NULL) { fprintf(stderr, "fmi2Instantiate failed\n"); return 1; }
+        if (early) { /* then free the instance and unload, as a host that gives up */
+            printf("early doStep: %d\n", (int)fmi2DoStep(c, 0.0, h, fmi2True));
+            fmi2FreeInstance(c);
+            dlclose(lib);
+            return 0;
+        }
         CHECK(fmi2SetupExperiment(c, fmi2False, 0.0, 0.0, fmi2False, 0.0));
         CHECK(fmi2SetReal(c, in_vr, (size_t)n_in, in));
         CHECK(fmi2EnterInitializationMode(c));
@@ -402,20 +413,29 @@ int main(int argc, char **argv) {
 """
 
 
-@pytest.mark.subprocess
-def test_a_c_host_without_python_runs_the_native_container(native_container, tmp_path):
-    """The whole native car in a process that has no Python: a step of 5 mm under the
-    front left wheel, 0.2 s; fmpy's numbers for the same input, bit for bit."""
+@pytest.fixture(scope="module")
+def c_host(native_fmus, tmp_path_factory):
+    """`C_HOST`, compiled (native_fmus: a C compiler is there)."""
     import fmi_native
-    from fmpy import read_model_description, simulate_fmu
 
     from cosim.native_build import find_compiler
-    host = tmp_path / "host"
-    (tmp_path / "host.c").write_text(C_HOST)
+    work = tmp_path_factory.mktemp("c_host")
+    host = work / "host"
+    (work / "host.c").write_text(C_HOST)
     proc = subprocess.run([find_compiler(), "-std=c99", "-Wall", "-Wextra", "-Werror", "-O1",
-                           "-I", str(fmi_native.SOURCE_DIR), str(tmp_path / "host.c"),
+                           "-I", str(fmi_native.SOURCE_DIR), str(work / "host.c"),
                            "-o", str(host), "-ldl"], capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr
+    return host
+
+
+@pytest.mark.subprocess
+def test_a_c_host_without_python_runs_the_native_container(native_container, c_host,
+                                                           tmp_path):
+    """The whole native car in a process that has no Python: a step of 5 mm under the
+    front left wheel, 0.2 s; fmpy's numbers for the same input, bit for bit."""
+    from fmpy import read_model_description, simulate_fmu
+    host = c_host
     md = read_model_description(str(native_container))
     vr = {v.name: v.valueReference for v in md.modelVariables}
     outputs = ["theta", "phi", "z_g", "defl_FL", "tyre_load_dyn_RR", "I_cmd_FL"]
@@ -436,6 +456,63 @@ def test_a_c_host_without_python_runs_the_native_container(native_container, tmp
     want = [float(theirs[n][-1]) for n in outputs]
     assert got[1:] == want
     assert got[1] != 0.0  # the bump moved the car
+
+
+def _python_host_env(deps: Path) -> dict:
+    """The environment a host that is not Python needs for a pythonfmu FMU
+    (docs/interop.md): this Python's libpython preloaded, its home, numpy on the path."""
+    import sysconfig
+    library = Path(sysconfig.get_config_var("LIBDIR") or "") / (
+        sysconfig.get_config_var("LDLIBRARY") or "")
+    if not library.is_file() or library.suffix == ".a":
+        pytest.skip(f"this Python has no shared libpython ({library}) to preload into a C host")
+    return {"PATH": "/usr/bin:/bin", "LD_PRELOAD": str(library), "PYTHONHOME": sys.base_prefix,
+            "PYTHONPATH": str(deps)}
+
+
+@pytest.mark.subprocess
+@pytest.mark.slow
+def test_a_c_host_runs_the_python_container_without_a_crash(python_container,
+                                                            native_container, c_host,
+                                                            tmp_path):
+    """The Python container in the C host (libpython preloaded), 20 runs of each:
+
+    * 200 steps, free, unload, exit: exit status 0 every time (pythonfmu 0.7.0's library
+      wrote into freed memory at exit: glibc aborted this host in 1 of 20 runs, fmuCheck
+      2.0.4 in 20 of 20, before the FMUs released its state themselves), and the numbers
+      of the native container (the twins' difference, 1e-13 of the peak: test_export);
+    * with logging on, fmi2DoStep before initialisation: fmi2Error, exit status 0 (it was
+      SIGSEGV in 20 of 20: pythonfmu called the container's callbacks after they were
+      gone, and the FMUs now log through a copy of their own)."""
+    import numpy
+    from fmpy import read_model_description
+    env = _python_host_env(_deps(tmp_path / "deps", [numpy]))
+    outputs = ["theta", "phi", "z_g", "defl_FL", "tyre_load_dyn_RR", "I_cmd_FL"]
+
+    def run(container, steps):
+        md = read_model_description(str(container))
+        vr = {v.name: v.valueReference for v in md.modelVariables}
+        unpacked = tmp_path / container.stem
+        if not unpacked.exists():
+            with zipfile.ZipFile(container) as z:
+                z.extractall(unpacked)
+        return subprocess.run([str(c_host), str(unpacked), md.coSimulation.modelIdentifier,
+                               md.guid, str(steps), repr(H), "1", f"{vr['road_FL']}=0.005",
+                               *[str(vr[n]) for n in outputs]],
+                              capture_output=True, text=True, timeout=300, env=env)
+
+    native = [float(x) for x in run(native_container, 200).stdout.split()]
+    statuses, early = collections.Counter(), collections.Counter()
+    for _ in range(20):
+        proc = run(python_container, 200)
+        statuses[proc.returncode] += 1
+        if proc.returncode == 0:
+            got = [float(x) for x in proc.stdout.split()]
+            np.testing.assert_allclose(got, native, rtol=1e-9, atol=1e-15)
+        proc = run(python_container, -1)
+        early[(proc.returncode, proc.stdout.strip())] += 1
+    assert statuses == {0: 20}, (dict(statuses), proc.stderr[-2000:])
+    assert early == {(0, "early doStep: 3"): 20}, dict(early)  # 3: fmi2Error
 
 
 # ----------------------------------------------------------------------------- the command
