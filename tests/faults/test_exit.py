@@ -1,5 +1,10 @@
 """A process that ran Python FMUs ends cleanly: no abort at exit.
 
+The FMUs themselves release pythonfmu's state before its library's destructor runs
+(fmi_slave_support.guard_the_host): valgrind's memcheck finds no access to freed memory
+in the library at the exit of fmpy's simulate_fmu, where it found one before (below).
+The master's own release (cosim.fmi) stays for pythonfmu FMUs that are not ours.
+
 pythonfmu 0.7.0 writes into freed memory when the process exits (its library destructor
 resets a static shared_ptr that glibc's atexit handlers destroyed just before; see
 cosim.fmi), and glibc aborts ("corrupted double-linked list") when that write hits a
@@ -9,8 +14,13 @@ freed chunks go straight to the lists, where the write breaks them: without the
 workaround 15 of 92 interrupted runs aborted so (10 of these 40), with it none of 80.
 """
 import collections
+import os
 import random
+import re
+import shutil
 import signal
+import subprocess
+import sys
 import time
 
 import pytest
@@ -95,3 +105,42 @@ def test_a_pythonfmu_without_the_hook_is_freed_as_before():
     lib = _Library(hook=False)
     fmi.instantiate_python_fmu(lib, lambda: None)
     assert fmi.free_python_fmu(lib, lambda: 0) == 0
+
+
+VALGRIND_CHILD = """
+import sys
+from fmpy import simulate_fmu
+for path in sys.argv[1:]:
+    simulate_fmu(path, stop_time=0.005, step_size=0.001)
+print("ran")
+"""
+
+
+@pytest.mark.subprocess
+@pytest.mark.slow
+def test_no_access_to_freed_memory_in_pythonfmu_at_the_exit_of_fmpy(fmu_dir, tmp_path):
+    """fmpy's simulate_fmu on the three Python FMUs of the car under valgrind memcheck:
+    no invalid read or write inside a pythonfmu library (``finalizePythonInterpreter``
+    decremented a count in the freed shared_ptr block at every exit before the FMUs
+    released their state: 1 such read per run, in fmpy and in libcosimpy alike)."""
+    if shutil.which("valgrind") is None:
+        pytest.skip("valgrind is not installed (memcheck shows the access at exit)")
+    script = tmp_path / "child.py"
+    script.write_text(VALGRIND_CHILD)
+    fmus = [str(fmu_dir / n) for n in ("VehiclePlant.fmu", "MRDamper.fmu",
+                                       "SuspensionController.fmu")]
+    proc = subprocess.run(["valgrind", "--num-callers=8", sys.executable, str(script), *fmus],
+                          capture_output=True, text=True, timeout=600,
+                          env={**os.environ, "PYTHONMALLOC": "malloc"})
+    assert proc.returncode == 0 and "ran" in proc.stdout, proc.stderr[-3000:]
+    assert "ERROR SUMMARY" in proc.stderr, proc.stderr[-3000:]
+    bad = _invalid_accesses_in_fmu_libraries(proc.stderr)
+    assert not bad, "\n\n".join(bad)
+
+
+def _invalid_accesses_in_fmu_libraries(memcheck_log: str) -> list:
+    """memcheck's reports of an invalid read, write or free whose innermost frame lies in
+    a library unpacked from an FMU (``.../binaries/linux64/...``)."""
+    return [m.group(0) for m in re.finditer(
+        r"Invalid (?:read|write|free)[^\n]*\n[^\n]* at [^\n]*binaries/linux64/[^\n]*",
+        memcheck_log)]

@@ -237,10 +237,17 @@ CLEAN_SCRIPT = textwrap.dedent("""
 
 @pytest.mark.subprocess
 def test_fmus_run_in_a_python_without_the_project(fmu_dir, tmp_path):
+    """The FMUs in a Python that has fmpy and nothing of this project, which exits cleanly:
+    pythonfmu 0.7.0's library writes into freed memory at exit unless the FMU released its
+    state first (fmi_slave_support.guard_the_host); with glibc's per-thread cache off the
+    free chunks that write hits are list chunks, so an FMU without the guard aborts this
+    child ("corrupted double-linked list") in some heap layouts: 10 of 10 runs with the
+    FMUs in a folder of one such path length, 0 of 10 with the guard."""
     deps = clean_python_path(tmp_path)  # only fmpy and what it and the FMUs need
     script = tmp_path / "clean.py"
     script.write_text(CLEAN_SCRIPT.format(sep=os.pathsep))
-    env = {"PATH": os.environ.get("PATH", ""), "HOME": str(tmp_path)}
+    env = {"PATH": os.environ.get("PATH", ""), "HOME": str(tmp_path),
+           "GLIBC_TUNABLES": "glibc.malloc.tcache_count=0"}
     proc = subprocess.run(
         [sys.executable, "-I", "-S", str(script),
          os.pathsep.join(str(fmu_dir / name) for name in ALL), str(deps)],

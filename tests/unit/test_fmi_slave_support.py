@@ -73,3 +73,47 @@ def test_a_step_outside_the_stepping_phase_or_not_positive_is_refused():
     for h in (0.0, -0.001, math.nan, math.inf):
         assert damper.do_step(0.0, h) is False, h
     assert damper.do_step(0.0, 0.001) is True
+
+
+# ------------------------------------------------ the host's callbacks, copied (guard_the_host)
+
+def _fake_pythonfmu_logger(name: bytes):
+    """Memory laid out as pythonfmu 0.7.0's Fmi2Logger (g++, x86_64: std::string
+    instanceName_ at 16 as data pointer and length, the callbacks pointer f_ at 72), and
+    the host's callbacks struct it points at (five pointers)."""
+    import ctypes
+    logger = (ctypes.c_char * 80)()
+    text = ctypes.create_string_buffer(name)
+    host = (ctypes.c_void_p * 5)(0x1111, 0x2222, 0x3333, 0, 0x5555)
+    base = ctypes.addressof(logger)
+    ctypes.c_void_p.from_address(base + 16).value = ctypes.addressof(text)
+    ctypes.c_size_t.from_address(base + 24).value = len(name)
+    ctypes.c_void_p.from_address(base + 72).value = ctypes.addressof(host)
+    return logger, text, host
+
+
+def test_the_logger_is_pointed_at_a_copy_of_the_hosts_callbacks():
+    import ctypes
+
+    import pythonfmu
+
+    from fmi_slave_support import _own_callbacks
+    if pythonfmu.__version__ != "0.7.0":
+        pytest.skip(f"the layout is known for pythonfmu 0.7.0, not {pythonfmu.__version__}")
+    logger, text, host = _fake_pythonfmu_logger(b"damper_FL")
+    base = ctypes.addressof(logger)
+    f = ctypes.c_void_p.from_address(base + 72)
+    assert _own_callbacks(base, "damper_FL")
+    assert f.value != ctypes.addressof(host)
+    copy = (ctypes.c_void_p * 5).from_address(f.value)
+    host[0] = 0xdead  # the host's struct goes (fmpy's container: it was on its stack)
+    assert list(copy) == [0x1111, 0x2222, 0x3333, None, 0x5555]
+    # fmi2Reset makes a new slave for the same logger: it keeps the copy
+    kept = f.value
+    assert _own_callbacks(base, "damper_FL") and f.value == kept
+    # not the layout: a name that is not where pythonfmu 0.7.0 keeps it; nothing written
+    other, _, other_host = _fake_pythonfmu_logger(b"vehicle")
+    address = ctypes.addressof(other)
+    assert not _own_callbacks(address, "damper_FR")
+    assert ctypes.c_void_p.from_address(address + 72).value == ctypes.addressof(other_host)
+    assert not _own_callbacks(None, "x") and not _own_callbacks(0, "x")
