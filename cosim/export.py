@@ -20,6 +20,14 @@ preloaded) CPython and needs numpy. Both exports have the same interface and giv
 numbers to about 1e-13 of each output's peak (the twins' own difference), and the native
 one runs in a C host without Python (tests/integration/test_native_hosts.py).
 
+Platforms: fmpy ships its container library for linux64, win64 and darwin64, but the
+container runs on a platform only where every component FMU it unpacks has a binary too.
+The export keeps ``binaries/<platform>/`` only for those (`missing_platforms`, from what
+the component FMUs hold), and ``mr-cosim validate`` checks the same of any fmpy container
+("container platforms"). The Python components are pythonfmu FMUs, whose library has two
+defects that crashed hosts of the container; the components work around both themselves
+(``fmi_slave_support.guard_the_host``, docs/interop.md).
+
 The container's variables:
 
 * inputs: the system's input connectors, ``road_FL`` .. ``road_RR`` [m], each routed to the
