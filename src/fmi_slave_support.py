@@ -385,31 +385,42 @@ def install_fast_real_io(slave, input_names, store, output_names, fetch, on_set=
 # ``finalizePythonInterpreter`` as a C exit handler: registered after the library's static
 # destructor, it runs before it, with no Python needed; the library is made NODELETE
 # (dlopen RTLD_NOLOAD | RTLD_NODELETE), so the handler's code is there at exit.
-_exit_hooks: dict = {}  # address of finalizePythonInterpreter -> (inode, file) of its mapping
+_exit_hooks: set = set()  # (address of finalizePythonInterpreter, inode, file of its mapping)
 
 
-def _mapping(address: int):
-    """``(inode, file)`` of the mapping of /proc/self/maps that holds ``address``, or
-    None."""
+def _mappings() -> list:
+    """``[(low, high, inode, file)]`` of /proc/self/maps ([] where there is none)."""
+    out = []
     try:
         with open("/proc/self/maps") as maps:
             for line in maps:
                 fields = line.split(maxsplit=5)
-                low, high = (int(x, 16) for x in fields[0].split("-"))
-                if low <= address < high and len(fields) == 6:
+                if len(fields) == 6:
+                    low, high = (int(x, 16) for x in fields[0].split("-"))
                     # a host may delete the unpacked FMU while it is loaded (fmuCheck does)
-                    return fields[4], fields[5].strip().removesuffix(" (deleted)")
+                    out.append((low, high, fields[4],
+                                fields[5].strip().removesuffix(" (deleted)")))
     except OSError:
         pass
+    return out
+
+
+def _mapping(address: int, mappings=None):
+    """``(inode, file)`` of the mapping that holds ``address``, or None."""
+    for low, high, inode, file in _mappings() if mappings is None else mappings:
+        if low <= address < high:
+            return inode, file
     return None
 
 
 def _release_python_states() -> None:
-    for address, where in list(_exit_hooks.items()):
-        if _mapping(address) != where:
+    mappings = _mappings()
+    for hook in sorted(_exit_hooks):
+        address, inode, file = hook
+        if _mapping(address, mappings) != (inode, file):
             continue  # the library was unloaded (its destructor ran first: nothing to do)
         ctypes.CFUNCTYPE(None)(address)()  # pythonfmu: ``pyState = nullptr``
-        del _exit_hooks[address]
+        _exit_hooks.discard(hook)
 
 
 def _library_of(slave, keep: bool = False):
@@ -452,14 +463,12 @@ def guard_the_host(slave, kwargs: dict) -> None:
     finally:
         import _ctypes
         _ctypes.dlclose(library._handle)  # RTLD_NOLOAD counted a reference: give it back
-    if address is None or address in _exit_hooks:
+    where = None if address is None else _mapping(address)
+    if where is None or (address, *where) in _exit_hooks:
         return
-    where = _mapping(address)
-    if where is None:
-        return
-    if not _exit_hooks:
+    if not _exit_hooks:  # the first library of this FMU in the process
         atexit.register(_release_python_states)
-    _exit_hooks[address] = where
+    _exit_hooks.add((address, *where))  # one per library loaded: a few bytes each
     if embedded:
         cxa_atexit = ctypes.CDLL(None).__cxa_atexit
         cxa_atexit.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p]

@@ -201,10 +201,10 @@ def test_libcosim_gives_the_same_numbers_on_the_native_and_the_python_system(
     import libcosimpy
     import numpy
     deps = _deps(tmp_path / "deps", [libcosimpy, numpy])  # the Python FMUs need numpy
-    # pythonfmu's teardown in a host that loads it can abort the process after a complete
-    # run (cosim.bench.bench_other_masters); the numbers written before that count
+    # the Python FMUs release pythonfmu's state before its teardown could abort the child
+    # at exit (fmi_slave_support.guard_the_host): it must exit cleanly too
     python = _libcosim_child(native_fmus / ROAD_SSP_FILE_NAME, deps, round(T_PYTHON / H),
-                             SIGNALS, tmp_path, must_exit_cleanly=False)
+                             SIGNALS, tmp_path)
     print(f"\nlibcosim on the Python system: exit status {python['_child']['exit_status']}")
     n = round(T_PYTHON / H)
     table = _table("libcosim: native vs Python system, 1 s", python, libcosim_native,
