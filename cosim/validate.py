@@ -1260,8 +1260,8 @@ def _static_checks(path: Path, out: _Checks):
     with zipfile.ZipFile(path) as z:
         components = container_components(z)
     if components is None:
-        out.add("container platforms", "skip", "not run: not a container FMU (no "
-                "resources/container.json listing component FMUs)")
+        out.add("container platforms", "pass", "not a container FMU (no "
+                "resources/container.json listing component FMUs): its binaries are its own")
     else:
         out.run("container platforms",
                 lambda: _check_container_platforms(names, binaries, components))

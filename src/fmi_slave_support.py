@@ -41,6 +41,7 @@ import atexit
 import ctypes
 import math
 import os
+import platform
 import sys
 from dataclasses import dataclass
 from operator import itemgetter
@@ -446,7 +447,8 @@ def guard_the_host(slave, kwargs: dict) -> None:
     * The library's state goes before its destructor can write into freed memory at the
       host's exit (see above). Linux only: on Windows the library's ``DllMain`` runs
       before its static destructors.
-    * The instance logs through a copy of the host's callbacks (see `_own_callbacks`).
+    * The instance logs through a copy of the host's callbacks (see `_own_callbacks`;
+      linux64 only, where the layout of pythonfmu's logger object is known).
 
     Nothing happens for a slave made outside an FMU (no library loaded for it)."""
     _own_callbacks(kwargs.get("logger"), kwargs.get("instance_name"))
@@ -502,6 +504,8 @@ def _own_callbacks(logger, instance_name) -> bool:
     except ImportError:
         return False
     layout = _PYTHONFMU_LOGGER_LAYOUT.get(version)
+    if not (sys.platform.startswith("linux") and platform.machine() == "x86_64"):
+        return False  # the layout is g++'s on x86_64 (MSVC lays std::string out otherwise)
     if (layout is None or not isinstance(logger, int) or logger <= 0
             or not isinstance(instance_name, str) or ctypes.sizeof(ctypes.c_void_p) != 8):
         return False

@@ -1141,6 +1141,6 @@ def test_a_container_that_declares_a_platform_one_of_its_fmus_lacks(lag, private
     assert check["status"] == "pass" and check["message"].startswith("win64: each in all 2")
 
 
-def test_an_fmu_that_is_no_container_skips_the_container_check(lag, private_tmp):
+def test_an_fmu_that_is_no_container_passes_the_container_check(lag, private_tmp):
     check = _checks(validate([lag("Plain")])["files"][0])["container platforms"]
-    assert check["status"] == "skip" and "not a container FMU" in check["message"]
+    assert check["status"] == "pass" and check["message"].startswith("not a container FMU")
