@@ -25,10 +25,24 @@ names the variable, the allowed range and the value; the call that cannot procee
 ``fmi2DoStep``, returns ``fmi2Discard`` and leaves the state untouched, so the
 instance stays valid: a master can fix the value, restore a saved FMU state, or
 free the instance. See :class:`ErrorLatch`.
+
+Two more defects of pythonfmu 0.7.0's library
+---------------------------------------------
+It writes into freed memory when a process exits with the library still loaded (glibc
+aborts the host sometimes: "corrupted double-linked list"), and it keeps the pointer to
+the host's ``fmi2CallbackFunctions`` instead of a copy, so a host that passes a struct
+that does not outlive ``fmi2Instantiate`` (fmpy's container FMU does) crashes at the
+instance's next log message. Every slave calls :func:`guard_the_host` in ``__init__``,
+which works around both from here (see the function).
 """
 from __future__ import annotations
 
+import atexit
+import ctypes
 import math
+import os
+import platform
+import sys
 from dataclasses import dataclass
 from operator import itemgetter
 from typing import Callable, Iterable, Optional
@@ -37,7 +51,7 @@ from pythonfmu import Boolean, Fmi2Causality, Fmi2Variability, Integer, Real
 from pythonfmu.enums import Fmi2Status
 
 __all__ = ["Var", "Item", "Enumeration", "item_list", "declare", "ErrorLatch", "check_finite",
-           "install_fast_real_io", "UNITS"]
+           "install_fast_real_io", "guard_the_host", "UNITS"]
 
 # Unit definitions used by the project's FMUs, as FMI 2.0 BaseUnit exponents.
 UNITS = {
@@ -345,3 +359,177 @@ def install_fast_real_io(slave, input_names, store, output_names, fetch, on_set=
 
     slave.get_real = get_real
     slave.set_real = set_real
+
+
+# ------------------------------------------------------- pythonfmu's PyState at process exit
+# pythonfmu 0.7.0 (since NTNU-IHB/PythonFMU#213) keeps a static ``std::shared_ptr<PyState>``
+# in its library and resets it from the library's destructor (``onLibraryUnload`` ->
+# the exported ``finalizePythonInterpreter``). A library that dlclose unloads runs that
+# destructor first and is fine. The first pythonfmu library of a process is never unloaded
+# (its STB_GNU_UNIQUE symbols make it NODELETE), so it is finalised at exit, where glibc
+# runs the shared_ptr's own destructor (an exit handler: it frees the control block)
+# before the library's destructor, which then decrements a count in the freed block: a
+# write into a free chunk that glibc may later find corrupt and abort on
+# (NTNU-IHB/PythonFMU#228). The FMU itself can prevent it: Python's atexit callbacks run
+# inside ``Py_FinalizeEx``, and
+#
+# * in a Python host (fmpy, libcosimpy, ...) that is before the process's exit handlers,
+#   with every shared_ptr alive: resetting it there (``finalizePythonInterpreter``) frees
+#   the PyState once, properly, and leaves nothing for the exit handlers to free again;
+# * in a host that is not Python, pythonfmu's own PyState made the interpreter, and
+#   finalises it from the shared_ptr's destructor: resetting the pointer from inside
+#   (the count is already 0: nothing is freed twice) leaves it empty, so the library's
+#   destructor finds nothing.
+#
+# The callback must call into the library only while it is loaded where it was when the
+# instance was made; it asks /proc/self/maps rather than dlopen, which could wait forever
+# on the loader's lock if a host thread unloads a library and waits for this finalisation.
+#
+# That leaves one case: a host that is not Python and exits with a pythonfmu library loaded
+# that did not make the interpreter (the container's second component, when the host never
+# frees the container): its shared_ptr's exit handler runs before the interpreter is
+# finalised, so no Python code can come first. There (no ``sys.orig_argv``: the process
+# did not start as a Python program) the slave also registers the library's own
+# ``finalizePythonInterpreter`` as a C exit handler: registered after the library's static
+# destructor, it runs before it, with no Python needed; the library is made NODELETE
+# (dlopen RTLD_NOLOAD | RTLD_NODELETE), so the handler's code is there at exit.
+_exit_hooks: set = set()  # (address of finalizePythonInterpreter, inode, file of its mapping)
+
+
+def _mappings() -> list:
+    """``[(low, high, inode, file)]`` of /proc/self/maps ([] where there is none)."""
+    out = []
+    try:
+        with open("/proc/self/maps") as maps:
+            for line in maps:
+                fields = line.split(maxsplit=5)
+                if len(fields) == 6:
+                    low, high = (int(x, 16) for x in fields[0].split("-"))
+                    # a host may delete the unpacked FMU while it is loaded (fmuCheck does)
+                    out.append((low, high, fields[4],
+                                fields[5].strip().removesuffix(" (deleted)")))
+    except OSError:
+        pass
+    return out
+
+
+def _mapping(address: int, mappings=None):
+    """``(inode, file)`` of the mapping that holds ``address``, or None."""
+    for low, high, inode, file in _mappings() if mappings is None else mappings:
+        if low <= address < high:
+            return inode, file
+    return None
+
+
+def _release_python_states() -> None:
+    mappings = _mappings()
+    for hook in sorted(_exit_hooks):
+        address, inode, file = hook
+        if _mapping(address, mappings) != (inode, file):
+            continue  # the library was unloaded (its destructor ran first: nothing to do)
+        ctypes.CFUNCTYPE(None)(address)()  # pythonfmu: ``pyState = nullptr``
+        _exit_hooks.discard(hook)
+
+
+def _library_of(slave, keep: bool = False):
+    """The loaded pythonfmu library of ``slave`` (``binaries/linux64/<class name>.so``
+    beside its ``resources/`` folder), as a ctypes library, or None; ``keep``: made
+    NODELETE (never unloaded before the process exits)."""
+    resources = getattr(slave, "resources", None)
+    if not resources:
+        return None
+    path = os.path.join(os.path.dirname(os.path.normpath(resources)), "binaries", "linux64",
+                        type(slave).__name__ + ".so")
+    try:
+        return ctypes.CDLL(path, mode=os.RTLD_NOLOAD | os.RTLD_LAZY
+                           | (os.RTLD_NODELETE if keep else 0))
+    except OSError:  # not there, or not loaded (a slave made without its FMU)
+        return None
+
+
+def guard_the_host(slave, kwargs: dict) -> None:
+    """Work around pythonfmu 0.7.0's two defects that can crash the host: call it in
+    ``__init__`` right after ``super().__init__(**kwargs)``, with those ``kwargs``.
+
+    * The library's state goes before its destructor can write into freed memory at the
+      host's exit (see above). Linux only: on Windows the library's ``DllMain`` runs
+      before its static destructors.
+    * The instance logs through a copy of the host's callbacks (see `_own_callbacks`;
+      linux64 only, where the layout of pythonfmu's logger object is known).
+
+    Nothing happens for a slave made outside an FMU (no library loaded for it)."""
+    _own_callbacks(kwargs.get("logger"), kwargs.get("instance_name"))
+    if not sys.platform.startswith("linux"):
+        return
+    embedded = getattr(sys, "orig_argv", None) == []  # the interpreter not a program's
+    library = _library_of(slave, keep=embedded)
+    if library is None:
+        return
+    try:
+        address = ctypes.cast(library.finalizePythonInterpreter, ctypes.c_void_p).value
+    except AttributeError:  # a pythonfmu without the hook keeps no such pointer
+        address = None
+    finally:
+        import _ctypes
+        _ctypes.dlclose(library._handle)  # RTLD_NOLOAD counted a reference: give it back
+    where = None if address is None else _mapping(address)
+    if where is None or (address, *where) in _exit_hooks:
+        return
+    if not _exit_hooks:  # the first library of this FMU in the process
+        atexit.register(_release_python_states)
+    _exit_hooks.add((address, *where))  # one per library loaded: a few bytes each
+    if embedded:
+        cxa_atexit = ctypes.CDLL(None).__cxa_atexit
+        cxa_atexit.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p]
+        cxa_atexit.restype = ctypes.c_int
+        cxa_atexit(address, None, None)  # void (void) called with one ignored argument
+
+
+# ------------------------------------------------ the host's callbacks, copied for the FMU
+# pythonfmu 0.7.0's fmi2Instantiate makes a logger object (``Fmi2Logger``, which the slave
+# receives as the ``logger`` keyword: its address) that keeps the host's
+# ``const fmi2CallbackFunctions*`` and calls ``f_->logger`` for every message it forwards.
+# fmpy 0.3.32's container FMU passes a struct on its own stack, which is gone when
+# fmi2Instantiate returns: the next message of the instance calls whatever lies there
+# (with logging on: SIGSEGV on a refused fmi2DoStep). The struct is valid while the
+# slave's ``__init__`` runs, so the slave copies it into memory of its own and points the
+# logger at the copy. The layout of pythonfmu 0.7.0's ``Fmi2Logger`` (g++ on x86_64):
+# vtable pointer, ``bool debugLogging_``, ``std::string instanceName_`` at 16 (data
+# pointer, length), ``std::vector<std::string> categories_`` at 48, ``f_`` at 72. It is
+# checked before anything is written: the pythonfmu version, and the instance name where
+# that string must be.
+_PYTHONFMU_LOGGER_LAYOUT = {"0.7.0": (16, 72)}  # version -> offsets of instanceName_, f_
+_CALLBACK_FIELDS = 5  # logger, allocateMemory, freeMemory, stepFinished, componentEnvironment
+_callback_copies: dict = {}  # logger address -> the copy its f_ points at
+
+
+def _own_callbacks(logger, instance_name) -> bool:
+    """Point pythonfmu's logger object (address ``logger``) at a copy of the host's
+    callbacks that lives as long as this process; True if it does (now or already)."""
+    try:
+        from pythonfmu import __version__ as version
+    except ImportError:
+        return False
+    layout = _PYTHONFMU_LOGGER_LAYOUT.get(version)
+    if not (sys.platform.startswith("linux") and platform.machine() == "x86_64"):
+        return False  # the layout is g++'s on x86_64 (MSVC lays std::string out otherwise)
+    if (layout is None or not isinstance(logger, int) or logger <= 0
+            or not isinstance(instance_name, str) or ctypes.sizeof(ctypes.c_void_p) != 8):
+        return False
+    name_at, callbacks_at = layout
+    data = ctypes.c_void_p.from_address(logger + name_at).value
+    length = ctypes.c_size_t.from_address(logger + name_at + 8).value
+    name = instance_name.encode("utf-8")
+    if not data or length != len(name) or ctypes.string_at(data, length) != name:
+        return False  # not the layout this code knows: leave the object alone
+    field = ctypes.c_void_p.from_address(logger + callbacks_at)
+    copy = _callback_copies.get(logger)
+    if copy is not None and field.value == ctypes.addressof(copy):
+        return True  # fmi2Reset: a new slave for the same instance
+    if not field.value:
+        return False
+    copy = (ctypes.c_void_p * _CALLBACK_FIELDS).from_buffer_copy(
+        ctypes.string_at(field.value, _CALLBACK_FIELDS * ctypes.sizeof(ctypes.c_void_p)))
+    _callback_copies[logger] = copy
+    field.value = ctypes.addressof(copy)
+    return True

@@ -11,7 +11,8 @@ from pythonfmu import DefaultExperiment, Fmi2Slave
 from pythonfmu.enums import Fmi2Status
 
 from vehicle_fmu import physics
-from vehicle_fmu._fmi import ErrorLatch, Var, check_finite, declare, install_fast_real_io
+from vehicle_fmu._fmi import (ErrorLatch, Var, check_finite, declare, guard_the_host,
+                              install_fast_real_io)
 
 _DESCRIPTIONS = {
     "sprung_mass": "Body (sprung) mass M",
@@ -101,6 +102,7 @@ class VehiclePlant(Fmi2Slave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
+        guard_the_host(self, kwargs)  # pythonfmu 0.7.0 defects (fmi_slave_support)
         defaults = physics.VehicleParams()
         for f in fields(defaults):
             setattr(self, f.name, getattr(defaults, f.name))
