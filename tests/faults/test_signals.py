@@ -6,7 +6,8 @@ import time
 
 import pytest
 
-from conftest import mr_cosim, wait_for_handler
+# (imported here, at collection: later, tests/integration/conftest.py holds the name "conftest")
+from conftest import HeldStdout, mr_cosim, wait_for_handler
 
 pytestmark = [pytest.mark.subprocess, pytest.mark.slow]
 
@@ -133,7 +134,6 @@ def _signal_in_the_first_second(args, signum, rng_seed, tmpdir):
     """One child: wait for its handler (the event), then the signal at a random moment
     within the next second; its stdout is held full (conftest.HeldStdout), so whatever the
     moment, the child is still there to get it."""
-    from conftest import HeldStdout, wait_for_handler
     rng = random.Random(rng_seed)
     held = HeldStdout()
     child = mr_cosim(*args, tmpdir=tmpdir, stdout=held.write_fd)
