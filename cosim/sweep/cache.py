@@ -7,11 +7,8 @@ record of its run (`record_problem`) is named and the run computed again, never 
 """
 from __future__ import annotations
 
-import contextlib
 import json
 import math
-import os
-import tempfile
 from pathlib import Path
 from typing import Optional
 
@@ -152,21 +149,10 @@ class Cache:
         return self.read(key)[0]
 
     def put(self, record: dict) -> Path:
+        from cosim.lifecycle import write_whole
         from cosim.master import strict_json
-        path = self.path(record["key"])
         text = json.dumps(strict_json(record), indent=1, allow_nan=False)
-        fd, tmp = tempfile.mkstemp(prefix=f".{record['key']}.", suffix=".tmp", dir=self.dir)
-        try:
-            with os.fdopen(fd, "w") as f:
-                f.write(text)
-                f.flush()
-                os.fsync(f.fileno())
-            os.replace(tmp, path)
-        except BaseException:
-            with contextlib.suppress(OSError):
-                os.unlink(tmp)
-            raise
-        return path
+        return write_whole(self.path(record["key"]), text)
 
     def keys(self) -> set:
         return {p.stem for p in self.dir.glob("*.json")}
