@@ -25,7 +25,7 @@ import time
 
 import pytest
 
-from conftest import mr_cosim, wait_for_handler
+from fault_helpers import mr_cosim, wait_for_handler
 
 from cosim import fmi
 

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from conftest import mr_cosim
+from fault_helpers import mr_cosim
 
 ZEROS_MB = 200  # the SSP of the issue: 0.9 MB holding 200 MB of zeros
 

@@ -11,7 +11,7 @@ import time
 
 import pytest
 
-from conftest import ROOT, mr_cosim
+from fault_helpers import ROOT, mr_cosim
 
 pytestmark = [pytest.mark.subprocess]
 

@@ -8,7 +8,7 @@ import time
 
 import pytest
 
-from conftest import mr_cosim
+from fault_helpers import mr_cosim
 
 pytestmark = [pytest.mark.subprocess]
 

@@ -6,8 +6,7 @@ import time
 
 import pytest
 
-# (imported here, at collection: later, tests/integration/conftest.py holds the name "conftest")
-from conftest import HeldStdout, mr_cosim, wait_for_handler
+from fault_helpers import HeldStdout, mr_cosim, wait_for_handler
 
 pytestmark = [pytest.mark.subprocess, pytest.mark.slow]
 
@@ -132,7 +131,7 @@ def _first_second_args(command, system_ssp, fmu_dir, out):
 
 def _signal_in_the_first_second(args, signum, rng_seed, tmpdir):
     """One child: wait for its handler (the event), then the signal at a random moment
-    within the next second; its stdout is held full (conftest.HeldStdout), so whatever the
+    within the next second; its stdout is held full (fault_helpers.HeldStdout), so whatever the
     moment, the child is still there to get it."""
     rng = random.Random(rng_seed)
     held = HeldStdout()

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import mr_cosim
+from fault_helpers import mr_cosim
 
 #: the address space a child may take: the interpreter, numpy, scipy and fmpy need about
 #: 1 GB of it; a road or a grid that is allocated before it is checked does not fit

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from conftest import mr_cosim
+from fault_helpers import mr_cosim
 
 SHORT = {"duration": 0.2, "step": 0.001}
 

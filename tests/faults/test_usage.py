@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from conftest import mr_cosim
+from fault_helpers import mr_cosim
 from test_sizes import damper_system  # noqa: F401 - a fixture
 
 
