@@ -130,15 +130,10 @@ class Route:
             self.offset = np.asarray(self.offset, dtype=np.float64)
         self.str_inputs, self.str_outputs = list(self.str_inputs), list(self.str_outputs)
         self.n_real_in = getattr(self.slave, "n_real_inputs", len(self.inputs))
+        # fixed for the run: decided once here, not at every step of the loop
+        self.has_inputs = bool(len(self.inputs) or self.str_inputs)
+        self.has_outputs = bool(len(self.outputs) or self.str_outputs)
         self._previous = None
-
-    @property
-    def has_inputs(self) -> bool:
-        return bool(len(self.inputs) or self.str_inputs)
-
-    @property
-    def has_outputs(self) -> bool:
-        return bool(len(self.outputs) or self.str_outputs)
 
 
 def _gather(r: Route, values: np.ndarray) -> None:
