@@ -815,9 +815,11 @@ class FmuSlave:
 
     # --- the end ---------------------------------------------------------------------
     def close(self) -> None:
-        """Terminate (unless the instance failed fatally), free, remove the extracted folder."""
+        """Terminate (an instance that reached the stepping state: FMI 2.0.4, 4.2.4 allows
+        fmi2Terminate there, not in initialization mode), free, remove the extracted
+        folder."""
         try:
-            if self._state in ("initialising", "stepping"):
+            if self._state == "stepping":
                 try:
                     self._dll.fmi2Terminate(self._c)
                 except Exception:  # pragma: no cover - the free below must still happen

@@ -15,6 +15,9 @@
  *   parameter set after initialisation: fmi2Error with a message that names the variable,
  *   the allowed range and the value. The physics' own parameter bounds are checked at
  *   fmi2ExitInitializationMode with the messages of the Python twins;
+ * - parameters that cannot be used together (each inside its range): logged at once, and
+ *   every fmi2DoStep after initialisation is refused with fmi2Discard and the reason, as
+ *   the Python twins do (see fmi2ExitInitializationMode);
  * - logging (2.1.5, 2.2.4): the categories logStatusWarning, logStatusDiscard,
  *   logStatusError, logStatusFatal (on from the start, so that a host always hears why a
  *   call failed), logCalls (a trace of the calls, off until fmi2SetDebugLogging switches
@@ -59,6 +62,9 @@ typedef struct {
     int phase;
     int parameters_changed;
     int outputs_stale;
+    /* the error that made the model's initialisation fail: every fmi2DoStep is refused
+     * with it while it stands (until fmi2Reset), as the Python twins' ErrorLatch does */
+    char refusal[1024];
 } glue_scalars;
 
 typedef struct {
@@ -69,6 +75,10 @@ typedef struct {
     int log_on[N_LOG];
     int outputs_stale;
     char last_error[1024]; /* an error is logged once while it stands (see vlog) */
+    char refusal[1024];    /* see glue_scalars */
+    char standing[1024];   /* the model's error while initialising: logged once, as the
+                            * Python twins' ErrorLatch.report logs, until the outputs can
+                            * be computed again */
     double values[MR_N_VARIABLES];
 } instance;
 
@@ -120,13 +130,17 @@ static fmi2Status to_fmi2(mr_status s) {
 static void vlog(instance *I, fmi2Status status, int category, const char *format, va_list ap) {
     char text[1024], escaped[2048];
     size_t i, j;
-    if (I == NULL || I->cb.logger == NULL || !I->log_on[category]) return;
-    vsnprintf(text, sizeof text, format, ap);
-    if (status >= fmi2Error) {
+    if (I == NULL) return;
+    if (status >= fmi2Error) { /* kept whether logged or not: it may become the refusal */
+        vsnprintf(text, sizeof text, format, ap);
         /* the same error again, with no successful change in between (a host that reads
          * the outputs of a controller with bad parameters once per variable): once */
-        if (strcmp(text, I->last_error) == 0) return;
+        if (strcmp(text, I->last_error) == 0 || strcmp(text, I->standing) == 0) return;
         strcpy(I->last_error, text);
+        if (I->cb.logger == NULL || !I->log_on[category]) return;
+    } else {
+        if (I->cb.logger == NULL || !I->log_on[category]) return;
+        vsnprintf(text, sizeof text, format, ap);
     }
     /* the logger takes a printf format: pass the text with every '%' doubled */
     for (i = 0, j = 0; text[i] != '\0' && j + 2 < sizeof escaped; i++) {
@@ -385,7 +399,15 @@ static fmi2Status refresh_outputs(instance *I, const char *function) {
     if (I->outputs_stale) {
         mr_status s = mr_model_outputs(&I->m);
         (void)function;
-        if (s >= MR_ERROR) return fmi2Error; /* the model has logged why */
+        /* parameters the model cannot use, found while initialising: the reason is logged
+         * and the outputs are those that stand; fmi2ExitInitializationMode checks again and
+         * a failure there refuses every step (the Python twins' answer: see there) */
+        if (s >= MR_ERROR) {
+            if (I->m.phase != MR_INITIALISING) return fmi2Error;
+            if (I->standing[0] == '\0') strcpy(I->standing, I->last_error);
+            return fmi2OK;
+        }
+        I->standing[0] = '\0';
         I->outputs_stale = 0;
     }
     return fmi2OK;
@@ -407,6 +429,8 @@ static int parameters_in_bounds(instance *I) {
 static void start_values(instance *I) {
     int k;
     I->last_error[0] = '\0';
+    I->refusal[0] = '\0';
+    I->standing[0] = '\0';
     for (k = 0; k < MR_N_VARIABLES; k++) I->values[k] = mr_variables[k].start;
     I->m.start_time = 0.0;
     I->m.time = 0.0;
@@ -609,7 +633,18 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
     if (I == NULL) return fmi2Error;
     log_status(I, fmi2OK, "fmi2ExitInitializationMode");
     if (!parameters_in_bounds(I)) return fmi2Error;
-    if (mr_model_exit_initialization(&I->m) >= MR_ERROR) return fmi2Error;
+    /* Parameters the model cannot use together (each inside its own range: i_passive above
+     * i_max, say) are logged here with status fmi2Error, and the instance goes on to the
+     * stepping state with the reason kept: every fmi2DoStep is then refused with fmi2Discard
+     * and that reason, until fmi2Reset. That is the answer the Python twins can give
+     * (pythonfmu 0.7.0 has no path from Python to an fmi2Error return: see
+     * src/fmi_slave_support.py), so both twins answer one value alike, at the same call. */
+    if (mr_model_exit_initialization(&I->m) >= MR_ERROR) {
+        strcpy(I->refusal, I->standing[0] != '\0'     ? I->standing
+                           : I->last_error[0] != '\0' ? I->last_error
+                                                      : "the model's initialisation failed");
+    }
+    I->standing[0] = '\0';
     I->m.phase = MR_STEPPING;
     I->m.time = I->m.start_time;
     I->outputs_stale = 1;
@@ -744,6 +779,7 @@ static void save(instance *I, fmu_state *s) {
     s->scalars.phase = (int)I->m.phase;
     s->scalars.parameters_changed = I->m.parameters_changed;
     s->scalars.outputs_stale = I->outputs_stale;
+    memcpy(s->scalars.refusal, I->refusal, sizeof I->refusal);
     memcpy(s->values, I->values, sizeof I->values);
     memcpy((char *)s + sizeof(fmu_state), I->m.state, mr_model_state_size);
 }
@@ -754,6 +790,8 @@ static void restore(instance *I, const fmu_state *s) {
     I->m.phase = (mr_phase)s->scalars.phase;
     I->m.parameters_changed = s->scalars.parameters_changed;
     I->outputs_stale = s->scalars.outputs_stale;
+    memcpy(I->refusal, s->scalars.refusal, sizeof I->refusal);
+    I->refusal[sizeof I->refusal - 1] = '\0'; /* a deserialized state is not trusted */
     memcpy(I->values, s->values, sizeof I->values);
     memcpy(I->m.state, (const char *)s + sizeof(fmu_state), mr_model_state_size);
 }
@@ -940,6 +978,11 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
     if (!isfinite(currentCommunicationPoint)) {
         log_status(I, fmi2Error, "fmi2DoStep: currentCommunicationPoint must be finite but "
                    "was %s", mr_repr(t, currentCommunicationPoint));
+        return fmi2Discard;
+    }
+    if (I->refusal[0] != '\0') {
+        log_status(I, fmi2Error, "fmi2DoStep at t=%s s refused: %s",
+                   mr_repr(t, currentCommunicationPoint), I->refusal);
         return fmi2Discard;
     }
     I->m.time = currentCommunicationPoint;

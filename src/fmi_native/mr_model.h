@@ -114,7 +114,8 @@ void mr_model_reset(mr_instance *m);
  * against its declared min/max when it was set, and against the generated physics bounds
  * just before this call), derive what depends on the parameters, and set the initial
  * state. Return MR_ERROR, with the reason logged, if the parameters are not valid: the
- * instance then stays in initialization mode, where the host can correct them. */
+ * glue then goes on to the stepping state with fmi2OK and refuses every fmi2DoStep with
+ * fmi2Discard and that reason until fmi2Reset, the one answer the Python twins can give. */
 mr_status mr_model_exit_initialization(mr_instance *m);
 
 /* fmi2DoStep from m->time = t over h (> 0 and finite: the glue checks). Returns MR_OK, or
@@ -124,8 +125,10 @@ mr_status mr_model_do_step(mr_instance *m, double t, double h);
 /* Write the outputs (and locals) into m->v from the state and the inputs as they stand.
  * The glue calls it before outputs are read whenever an input or a parameter was set or a
  * step was taken since the last call. In MR_INITIALISING it may be called several times.
- * MR_ERROR (with the reason logged) fails the fmi2Get* call that needed the outputs; they
- * are computed again at the next one. */
+ * MR_ERROR (with the reason logged) fails the fmi2Get* call that needed the outputs, but
+ * in MR_INITIALISING, where the call returns fmi2OK with the outputs as they stand (the
+ * Python twins' answer; fmi2ExitInitializationMode decides). They are computed again at
+ * the next call. */
 mr_status mr_model_outputs(mr_instance *m);
 
 /* --- provided by the glue ---------------------------------------------------------- */

@@ -323,7 +323,10 @@ def test_parameters_are_checked_against_the_declared_and_the_physics_bounds(nati
 
 @needs_cc
 def test_the_controllers_cross_checks_give_the_python_twins_messages(native_dir):
-    """Checks across parameters (inside each one's declared range) are the FMU's own."""
+    """Checks across parameters (inside each one's declared range) are the FMU's own. The
+    reason is logged at initialisation, which goes on (fmi2OK), and every step is then
+    refused with fmi2Discard and the reason, until fmi2Reset: the Python twins' answer
+    (tests/integration/test_twins_edges.py runs both)."""
     from controller_fmu.control_laws import ControllerParams
     from controller_fmu.observer import ObserverParams
     for name, value, python_params in (("i_passive", 1.5, ControllerParams),
@@ -331,11 +334,16 @@ def test_the_controllers_cross_checks_give_the_python_twins_messages(native_dir)
                                        ("i_min", 2.0, ControllerParams)):
         inst = Raw(_fmu(native_dir, "SuspensionController"))
         try:
-            assert inst.set_real(name, value) == OK
-            assert inst.init() == ERROR
             with pytest.raises(ValueError) as python:
                 python_params(**{name: value})
+            assert inst.set_real(name, value) == OK
+            assert inst.init() == OK
             assert inst.last() == str(python.value)
+            for t in (0.0, 0.0):  # refused, and the state stays at t = 0
+                assert inst.step(t, 1e-3) == DISCARD
+                assert inst.last() == f"fmi2DoStep at t=0.0 s refused: {python.value}"
+            assert inst.dll.fmi2Reset(inst.c) == OK  # the start values again: steps go
+            assert inst.init() == OK and inst.step(0.0, 1e-3) == OK
         finally:
             inst.close()
 

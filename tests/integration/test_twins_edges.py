@@ -20,6 +20,16 @@ TABLE = [
      "sample_period = 5e-324 s would take inf samples in a step of 0.001 s"),
     ("controller.sample_period", 1e-3, None, None),  # one sample a step
     ("controller.sample_period", 5e-4, None, None),  # two
+    # parameters inside their own ranges that cannot be used together: the reason is logged
+    # at initialisation and the first step is refused with it (docs/faults.md)
+    ("controller.i_passive", 1.5, "fmi2DoStep",
+     "fmi2DoStep at t=0.0 s refused: i_passive must be in [i_min, i_max] = [0.0, 1.0] A "
+     "but was 1.5"),
+    ("controller.f_lowpass", 600.0, "fmi2DoStep",
+     "refused: f_lowpass must be in (f_c, 1/(2*sample_period)) = (0.2, 500.0) Hz but was "
+     "600.0"),
+    ("damper_FL.c_1", -1e6, "fmi2DoStep",
+     "refused: c_0 + c_1 * i_max must be >= 0 N*s/m but was -"),
 ]
 
 
