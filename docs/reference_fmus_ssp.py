@@ -48,7 +48,7 @@ H, DURATION = 0.1, 5.0
 
 
 def main(fmus: Path) -> None:
-    from cosim.master import simulate
+    from cosim.engine.execution import simulate
     with tempfile.TemporaryDirectory() as tmp:
         ssp = Path(tmp) / "Reference.ssp"
         with zipfile.ZipFile(ssp, "w") as z:

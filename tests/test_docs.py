@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from cosim.docs import BLOCKS, Sources, doc_files, find_blocks, stale_blocks, stale_message
+from cosim.cli.docs import BLOCKS, Sources, doc_files, find_blocks, stale_blocks, stale_message
 
 ROOT = Path(__file__).resolve().parents[1]
 README = ROOT / "README.md"
@@ -84,7 +84,7 @@ def test_the_evidence_and_convergence_tables_are_what_compare_gives_now(fmu_dir,
     assert reduction(soft_ideal) > 0  # softer off-state and ideal signals beat passive
     # the passive car on independent tracks is rougher than on the delayed ones, closer to
     # the paper's passive value
-    from cosim.compare import PAPER
+    from cosim.studies.compare import PAPER
     passive = {k: v.stats("passive")["body_acc_rms"]["mean"]
                for k, v in (("delayed", shipped), ("independent", independent))}
     paper = PAPER["passive"]["body_acc_rms"]
@@ -100,7 +100,7 @@ def test_the_evidence_and_convergence_tables_are_what_compare_gives_now(fmu_dir,
 @pytest.mark.subprocess
 def test_the_libcosim_example_prints_what_the_docs_show(fmu_dir):
     pytest.importorskip("libcosimpy")
-    from cosim.build import build_road_system
+    from cosim.build.python_fmus import build_road_system
     build_road_system(fmu_dir, log=lambda *_: None)
     stale = stale_blocks(ROOT, names=["libcosim-output"], sources=Sources(ROOT, fmus=fmu_dir))
     assert not stale, _stale_report(stale)
@@ -196,7 +196,7 @@ def test_the_folder_map_lists_every_file_under_src_and_cosim():
 
 
 def test_the_commands_table_has_every_subcommand():
-    from cosim.cli import make_parser
+    from cosim.cli.main import make_parser
     parser = make_parser()
     sub = next(a for a in parser._actions if a.__class__.__name__ == "_SubParsersAction")
     text = README.read_text(encoding="utf-8").split("## Commands", 1)[1].split("\n## ", 1)[0]

@@ -16,7 +16,7 @@ command held over the step. ``tau = 0`` disables the lag.
 Coefficient values
 ------------------
 The paper gives none. The defaults are identified (``mr-cosim identify-damper``, method
-in ``cosim/damper_identification.py``) so that the damper's *equivalent viscous damping*
+in ``cosim/studies/damper_identification.py``) so that the damper's *equivalent viscous damping*
 over the suspension velocities met on the ISO 8608 class D road at 40 km/h is the paper's
 optimal range: 1200 N*s/m at 0 A and 2700 N*s/m at 1 A. Equivalent damping is the
 energy-equivalent (statistical) linearisation ``c_eq = E[F v] / E[v^2]`` for a Gaussian

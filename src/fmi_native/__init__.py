@@ -2,7 +2,7 @@
 
 A data package: ``fmi2_glue.c`` implements every ``fmi2*`` function once for the four
 native FMUs, ``mr_model.h`` is the interface a model implements, and the FMI 2.0 headers
-(2-clause BSD, Modelica Association) come with it. ``cosim.native_build`` compiles them.
+(2-clause BSD, Modelica Association) come with it. ``cosim.build.native`` compiles them.
 """
 from pathlib import Path
 

@@ -1,7 +1,7 @@
 """The road table of the RoadPlayback FMU: reading ``road.csv`` and looking values up.
 
 Standard library only (the FMU must not need numpy). The file is the format that
-``cosim.road.RoadProfile.to_csv`` writes: ``# key: value`` comment lines (metadata), the
+``cosim.car.road.RoadProfile.to_csv`` writes: ``# key: value`` comment lines (metadata), the
 header ``time,road_FL,road_FR,road_RL,road_RR``, then one row per sample.
 
 Look-up (`RoadTable.value_at`): linear interpolation in time, exactly as

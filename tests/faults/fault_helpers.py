@@ -32,7 +32,7 @@ def mr_cosim(*args, tmpdir=None, preexec=None, **kw):
 
 def handles_sigterm(pid) -> bool:
     """Whether process ``pid`` has a handler of its own for SIGTERM (Linux: the SigCgt mask
-    of /proc/PID/status). ``cosim.cli`` installs it in its first line, with SIGINT's: until
+    of /proc/PID/status). ``cosim.cli.main`` installs it in its first line, with SIGINT's: until
     then, Python's own start runs with the default dispositions."""
     with open(f"/proc/{pid}/status") as f:
         for line in f:

@@ -1,5 +1,5 @@
-"""The Python API checks its arguments (issue 23, item 9): `cosim.car.run` and
-`cosim.master.simulate` refuse a bad argument with a `cosim.errors.UsageError` (a
+"""The Python API checks its arguments (issue 23, item 9): `cosim.car.experiment.run` and
+`cosim.engine.execution.simulate` refuse a bad argument with a `cosim.errors.UsageError` (a
 ``ValueError``) naming it, what it accepts and the value, the same message the command line
 gives, before any FMU loads; never an OverflowError, AttributeError or TypeError from deep
 inside, never a run in which time stands still."""
@@ -13,12 +13,12 @@ HUGE = 10 ** 400  # an int with no double: math.isfinite(HUGE) raises OverflowEr
 
 
 def _car(system_ssp, **kw):
-    from cosim.car import run
+    from cosim.car.experiment import run
     return run(system_ssp, **{"duration": 0.01, **kw})
 
 
 def _generic(system_ssp, **kw):
-    from cosim.master import simulate
+    from cosim.engine.execution import simulate
     return simulate(system_ssp, **{"duration": 0.01, "step": 0.001, **kw})
 
 
@@ -55,7 +55,7 @@ def test_a_bad_argument_is_a_usage_error_naming_it(api, kw, message):
 def test_the_bound_on_t0_is_where_a_step_stops_advancing():
     # in double precision t + h == t once h is below half the spacing of doubles at t:
     # 2**52 * h is the first t at which a step h of 2**-10 s no longer counts
-    from cosim.master import Execution
+    from cosim.engine.execution import Execution
     h = 2.0 ** -10
     with pytest.raises(UsageError, match=r"that a step of 0\.0009765625 s advances"):
         Execution.__init__(Execution.__new__(Execution), "no.ssp", duration=h, step=h,
@@ -84,7 +84,7 @@ def test_a_system_that_is_not_a_path_is_named(system, shown, call):
 @pytest.mark.parametrize("road, shown", [("abc", r"'abc' \(str\)"), (5, r"5 \(int\)"),
                                          ({"time": [0, 1]}, r"\{'time': \[0, 1\]\} \(dict\)")])
 def test_a_road_that_is_not_a_road_profile_is_named(system_ssp, road, shown):
-    with pytest.raises(UsageError, match=r"^road must be a cosim\.road\.RoadProfile "
+    with pytest.raises(UsageError, match=r"^road must be a cosim\.car\.road\.RoadProfile "
                                          r"\(generate_road, read_road_csv; or an object with "
                                          r"its time and sample\(times\)\) or None \(a flat "
                                          r"road\) but was " + shown + "$"):
@@ -95,7 +95,7 @@ def test_an_integer_parameter_must_fit_an_fmi2integer():
     # fmi2Integer is a 32-bit int (FMI 2.0.4, fmi2TypesPlatform.h): -2**31 .. 2**31 - 1
     from types import SimpleNamespace
 
-    from cosim.params import ParameterError, check_value
+    from cosim.engine.params import ParameterError, check_value
     var = SimpleNamespace(name="c.n", type="Integer", min=None, max=None)
     assert check_value(var, 2 ** 31 - 1) == 2 ** 31 - 1
     assert check_value(var, -2 ** 31) == -2 ** 31

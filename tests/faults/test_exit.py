@@ -3,12 +3,12 @@
 The FMUs themselves release pythonfmu's state before its library's destructor runs
 (fmi_slave_support.guard_the_host): valgrind's memcheck finds no access to freed memory
 in the library at the exit of fmpy's simulate_fmu, where it found one before (below).
-The master's own release (cosim.fmi) stays for pythonfmu FMUs that are not ours.
+The master's own release (cosim.engine.fmi) stays for pythonfmu FMUs that are not ours.
 
 pythonfmu 0.7.0 writes into freed memory when the process exits (its library destructor
 resets a static shared_ptr that glibc's atexit handlers destroyed just before; see
-cosim.fmi), and glibc aborts ("corrupted double-linked list") when that write hits a
-free chunk's list pointer. cosim.fmi releases the pointer when the library's last
+cosim.engine.fmi), and glibc aborts ("corrupted double-linked list") when that write hits a
+free chunk's list pointer. cosim.engine.fmi releases the pointer when the library's last
 instance is freed. With glibc's per-thread cache off (``glibc.malloc.tcache_count=0``)
 freed chunks go straight to the lists, where the write breaks them: without the
 workaround 15 of 92 interrupted runs aborted so (10 of these 40), with it none of 80.
@@ -27,9 +27,7 @@ import pytest
 
 from fault_helpers import mr_cosim, wait_for_handler
 
-from cosim import fmi
-
-
+from cosim.engine import fmi
 @pytest.mark.subprocess
 @pytest.mark.slow
 def test_interrupted_runs_end_without_an_abort(system_ssp, tmp_path, own_tmp, monkeypatch):
@@ -42,7 +40,7 @@ def test_interrupted_runs_end_without_an_abort(system_ssp, tmp_path, own_tmp, mo
                          tmp_path / f"run{attempt}", tmpdir=own_tmp)
         # from its handler on (before it, Python's own start has the default dispositions:
         # a SIGINT there is Python's KeyboardInterrupt, exit 1); before, this test failed
-        # once on a loaded machine with {130: 38, 1: 2}: a SIGINT while cosim.lifecycle was
+        # once on a loaded machine with {130: 38, 1: 2}: a SIGINT while cosim.engine.lifecycle was
         # imported made the old handler import it half-initialised (ImportError, exit 1)
         wait_for_handler(child)
         time.sleep(rng.uniform(0.0, 2.0))

@@ -69,8 +69,8 @@ def isolated_tmp(own_tmp, monkeypatch):
 
 def test_a_zip_bomb_ssp_is_refused_from_its_directory_before_a_byte_is_written(
         system_ssp, tmp_path, isolated_tmp, monkeypatch):
-    from cosim import archive
-    from cosim.system import SystemDescriptionError, open_system
+    from cosim.engine import archive
+    from cosim.engine.system import SystemDescriptionError, open_system
     bomb = _bomb(system_ssp, tmp_path / "bomb.ssp")
     assert bomb.stat().st_size < 3 * 1024 ** 2  # a small file...
 
@@ -90,7 +90,7 @@ def test_a_zip_bomb_ssp_is_refused_from_its_directory_before_a_byte_is_written(
 
 def test_the_limits_are_settable_and_the_total_is_checked_too(system_ssp, tmp_path,
                                                               monkeypatch):
-    from cosim.archive import ArchiveError, check_archive
+    from cosim.engine.archive import ArchiveError, check_archive
     bomb = _bomb(system_ssp, tmp_path / "bomb.ssp")
     monkeypatch.setenv("MRSC_MAX_COMPRESSION_RATIO", "5000")
     assert len(check_archive(bomb)) == len(zipfile.ZipFile(system_ssp).infolist()) + 1
@@ -112,7 +112,7 @@ def test_the_limits_are_settable_and_the_total_is_checked_too(system_ssp, tmp_pa
 
 
 def test_many_small_entries_are_held_to_the_ratio_as_a_whole(tmp_path):
-    from cosim.archive import LARGE_ENTRY_BYTES, ArchiveError, check_archive
+    from cosim.engine.archive import LARGE_ENTRY_BYTES, ArchiveError, check_archive
     path = tmp_path / "many.zip"
     with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as z:
         for k in range(8):
@@ -124,8 +124,8 @@ def test_many_small_entries_are_held_to_the_ratio_as_a_whole(tmp_path):
 
 def test_a_zip_bomb_fmu_in_an_ssp_is_refused_before_any_fmu_loads(system_ssp, tmp_path,
                                                                   isolated_tmp):
-    from cosim.car import run
-    from cosim.system import SystemDescriptionError
+    from cosim.car.experiment import run
+    from cosim.engine.system import SystemDescriptionError
 
     def bomb_fmu(data: bytes) -> bytes:
         buffer = io.BytesIO(data)
@@ -146,7 +146,7 @@ def test_a_zip_bomb_fmu_in_an_ssp_is_refused_before_any_fmu_loads(system_ssp, tm
 
 def test_a_lying_header_is_caught_while_writing_and_nothing_is_kept(tmp_path):
     """The directory says 1000 bytes; the deflate stream holds 10 MB."""
-    from cosim.archive import ArchiveError, extract
+    from cosim.engine.archive import ArchiveError, extract
     data = bytes(10 * 1024 ** 2)
     path = tmp_path / "liar.zip"
     with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as z:
@@ -170,7 +170,7 @@ def test_a_lying_header_is_caught_while_writing_and_nothing_is_kept(tmp_path):
 
 def test_the_running_total_stops_an_archive_that_passes_the_limit(tmp_path):
     """The count while writing, against the limit, whatever the directory said."""
-    from cosim import archive
+    from cosim.engine import archive
     path = tmp_path / "a.zip"
     with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as z:
         z.writestr("a.bin", bytes(3 * 1024 ** 2))
@@ -187,7 +187,7 @@ def test_an_archive_that_does_not_fit_the_free_space_is_refused_before_writing(
     import collections
     import shutil
 
-    from cosim.archive import extract
+    from cosim.engine.archive import extract
     path = tmp_path / "a.zip"
     with zipfile.ZipFile(path, "w") as z:
         z.writestr("a.txt", b"x" * 5000)
@@ -214,7 +214,7 @@ def _controller_end(ssp: Path) -> int:
 @pytest.mark.parametrize("cut", ["after_fmu", "at_fmu_end", "half", "last_byte"])
 def test_a_truncated_ssp_is_diagnosed_as_truncated_not_as_an_fmu(system_ssp, tmp_path,
                                                                  isolated_tmp, cut):
-    from cosim.system import SystemDescriptionError, open_system
+    from cosim.engine.system import SystemDescriptionError, open_system
     raw = system_ssp.read_bytes()
     with zipfile.ZipFile(system_ssp) as z:
         assert z.getinfo("resources/SuspensionController.fmu").compress_type == 0
@@ -236,7 +236,7 @@ def test_a_truncated_ssp_is_diagnosed_as_truncated_not_as_an_fmu(system_ssp, tmp
 
 
 def test_a_truncated_fmu_is_named_by_the_check(system_ssp, tmp_path):
-    from cosim.system import SystemDescriptionError, open_system
+    from cosim.engine.system import SystemDescriptionError, open_system
     ssp = _copy_zip(system_ssp, tmp_path / "s.ssp",
                     replace={"resources/MRDamper.fmu": lambda d: d[:len(d) // 2]})
     with pytest.raises(SystemDescriptionError) as caught:
@@ -264,7 +264,7 @@ def _symlink(name):
     (_symlink("resources/link"), "a symbolic link"),
 ])
 def test_refused_entry_names_are_named(tmp_path, entry, reason):
-    from cosim.archive import ArchiveError, check_archive
+    from cosim.engine.archive import ArchiveError, check_archive
     path = tmp_path / "x.fmu"
     with zipfile.ZipFile(path, "w") as z:
         z.writestr("modelDescription.xml", b"<x/>")
@@ -277,7 +277,7 @@ def test_refused_entry_names_are_named(tmp_path, entry, reason):
 
 
 def test_an_ssp_with_an_absolute_entry_name_is_refused(system_ssp, tmp_path, isolated_tmp):
-    from cosim.system import SystemDescriptionError, open_system
+    from cosim.engine.system import SystemDescriptionError, open_system
     ssp = _copy_zip(system_ssp, tmp_path / "abs.ssp", add=[("/tmp/evil.txt", b"x")])
     with pytest.raises(SystemDescriptionError, match=r"abs\.ssp: 1 problem.*\n  entry "
                                                      r"'/tmp/evil\.txt' is refused: an "
@@ -327,7 +327,7 @@ def test_replace_with_a_file_that_is_not_an_fmu_is_a_named_error(system_ssp, tmp
 
 
 def test_replace_with_a_zip_that_has_no_model_description_is_named(system_ssp, tmp_path):
-    from cosim.car import run
+    from cosim.car.experiment import run
     empty = tmp_path / "empty.fmu"
     with zipfile.ZipFile(empty, "w") as z:
         z.writestr("readme.txt", b"hello")
@@ -348,7 +348,7 @@ def test_a_value_that_is_not_finite_in_each_ssv_is_named(system_ssp, tmp_path, s
                                                         value):
     """Before: in the bound combined.ssv "parameter set name 'combined' is used by both
     resources/combined.ssv and resources/combined.ssv"; in passive.ssv it passed."""
-    from cosim.system import SystemDescriptionError, open_system
+    from cosim.engine.system import SystemDescriptionError, open_system
     found = {}
 
     def poison(data: bytes) -> bytes:
@@ -369,7 +369,7 @@ def test_a_value_that_is_not_finite_in_each_ssv_is_named(system_ssp, tmp_path, s
 
 
 def test_a_parameter_set_named_twice_with_other_values_is_still_named(system_ssp, tmp_path):
-    from cosim.system import SystemDescriptionError, open_system
+    from cosim.engine.system import SystemDescriptionError, open_system
 
     def rename(data: bytes) -> bytes:
         return data.replace(b'name="skyhook"', b'name="passive"', 1)
@@ -412,8 +412,8 @@ def test_a_road_value_of_1e300_gives_strict_json_with_the_reason(system_ssp, tmp
 
 
 def test_run_result_summary_is_strict(system_ssp):
-    from cosim.car import run
-    from cosim.road import generate_road
+    from cosim.car.experiment import run
+    from cosim.car.road import generate_road
     result = run(system_ssp, duration=0.01, road=generate_road(duration=0.02))
     result.metrics["body_acc_rms"] = float("nan")
     summary = result.summary()
@@ -448,7 +448,7 @@ def test_a_step_of_1e_12_is_refused_with_the_figure_and_what_helps(system_ssp, t
 @pytest.mark.parametrize("duration, step", [(0.1, 1e-12), (1e9, 1e-3)])
 def test_an_in_memory_run_that_would_not_fit_is_refused(system_ssp, duration, step,
                                                         isolated_tmp):
-    from cosim.car import run
+    from cosim.car.experiment import run
     with pytest.raises(ValueError) as caught:
         run(system_ssp, duration=duration, step=step)
     text = str(caught.value)
@@ -460,7 +460,7 @@ def test_an_in_memory_run_that_would_not_fit_is_refused(system_ssp, duration, st
 
 
 def test_the_memory_limit_is_settable(system_ssp, monkeypatch):
-    from cosim.car import run
+    from cosim.car.experiment import run
     monkeypatch.setenv("MRSC_MAX_MEMORY_BYTES", "1K")
     with pytest.raises(ValueError, match=r"101 rows of 35 columns in memory, 28,280 bytes "
                                          r"\(27.6 KiB\), above the limit of 1,024 bytes"):
@@ -531,8 +531,8 @@ def test_the_cli_refuses_a_wrong_name_and_lists_the_items(system_ssp, tmp_path, 
 
 
 def test_the_api_takes_an_items_name_or_its_value_for_the_same_run(system_ssp):
-    from cosim.car import run
-    # the skyhook scenario is the combined one with the skyhook strategy (cosim.ssp)
+    from cosim.car.experiment import run
+    # the skyhook scenario is the combined one with the skyhook strategy (cosim.car.system)
     by_scenario = run(system_ssp, scenario="skyhook", **SHORT)
     by_name = run(system_ssp, scenario="combined", parameters={"controller.strategy": "skyhook"},
                   **SHORT)
@@ -552,8 +552,8 @@ def test_the_api_takes_an_items_name_or_its_value_for_the_same_run(system_ssp):
     ("controller.body_input", "CORNERS", BODY_ITEMS)])
 def test_the_api_refuses_a_wrong_name_with_a_parameter_error_listing_the_items(
         system_ssp, name, value, items):
-    from cosim.car import run
-    from cosim.params import ParameterError
+    from cosim.car.experiment import run
+    from cosim.engine.params import ParameterError
     with pytest.raises(ParameterError) as caught:
         run(system_ssp, parameters={name: value}, **SHORT)
     assert str(caught.value) == _refusal(name, items, repr(value))
@@ -571,7 +571,7 @@ def _ssv_strategy(system_ssp, tmp_path, scenario, item):
 
 
 def test_an_ssv_gives_the_strategy_by_its_items_name(system_ssp, tmp_path):
-    from cosim.car import run
+    from cosim.car.experiment import run
     assert '<ssv:Enumeration value="hybrid"/>' in zipfile.ZipFile(system_ssp).read(
         "resources/hybrid.ssv").decode()  # as SSP 1.0 writes an enumeration
     edited = _ssv_strategy(system_ssp, tmp_path, "skyhook", "groundhook")
@@ -580,8 +580,8 @@ def test_an_ssv_gives_the_strategy_by_its_items_name(system_ssp, tmp_path):
 
 
 def test_an_ssv_with_a_wrong_name_is_refused_with_the_items(system_ssp, tmp_path, own_tmp):
-    from cosim.car import run
-    from cosim.system import SystemDescriptionError
+    from cosim.car.experiment import run
+    from cosim.engine.system import SystemDescriptionError
     edited = _ssv_strategy(system_ssp, tmp_path, "hybrid", "hybrd")
     with pytest.raises(SystemDescriptionError) as caught:
         run(edited, scenario="combined", **SHORT)  # every set is checked, not just the one run
@@ -596,7 +596,7 @@ def test_an_ssv_with_a_wrong_name_is_refused_with_the_items(system_ssp, tmp_path
 
 
 def test_a_sweep_specification_takes_the_names(system_ssp, tmp_path):
-    from cosim.sweep import expand, load_config, run_one
+    from cosim.studies.sweep import expand, load_config, run_one
     spec = tmp_path / "sweep.toml"
     spec.write_text('duration = 0.05\nstrategy = ["passive", "skyhook"]\n'
                     '[controller]\nbody_input = "corners"\n')
@@ -609,7 +609,7 @@ def test_a_sweep_specification_takes_the_names(system_ssp, tmp_path):
 
 
 def test_a_sweep_specification_with_a_wrong_name_names_the_items(system_ssp, tmp_path):
-    from cosim.sweep import expand, load_config, run_one
+    from cosim.studies.sweep import expand, load_config, run_one
     spec = tmp_path / "sweep.toml"
     spec.write_text('duration = 0.05\nstrategy = ["skyhok"]\n')
     with pytest.raises(ValueError, match=r"strategy 'skyhok': use one of passive, skyhook, "

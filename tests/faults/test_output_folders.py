@@ -192,7 +192,7 @@ def test_a_figure_that_does_not_fit_makes_the_summary_say_failed(system_ssp, tmp
 _WHOLE_CHILD = """
 import resource, sys
 from pathlib import Path
-from cosim.lifecycle import write_whole
+from cosim.engine.lifecycle import write_whole
 resource.setrlimit(resource.RLIMIT_FSIZE, (4096, 4096))  # a disk with 4 kB left
 path = Path(sys.argv[1])
 write_whole(path, "x" * 1000)  # fits
@@ -246,8 +246,8 @@ def test_a_refused_run_leaves_no_file_of_the_run_before(system_ssp, tmp_path):
 
 
 def test_the_docs_give_the_physical_range_the_code_checks():
-    from cosim.master import DIVERGED_MAGNITUDE
+    from cosim.engine.execution import DIVERGED_MAGNITUDE
     text = (ROOT / "docs" / "faults.md").read_text()
     import re
-    said = re.search(r"`cosim\.master\.DIVERGED_MAGNITUDE` \(([0-9.e+]+)\)", text)
+    said = re.search(r"`cosim\.engine\.execution\.DIVERGED_MAGNITUDE` \(([0-9.e+]+)\)", text)
     assert said and float(said.group(1)) == DIVERGED_MAGNITUDE

@@ -52,9 +52,9 @@ def test_in_the_api_the_interrupt_is_a_keyboard_interrupt_with_the_result(system
     import os
     import threading
 
-    from cosim.algorithm import CosimError
-    from cosim.lifecycle import Interrupted
-    from cosim.car import run
+    from cosim.engine.algorithm import CosimError
+    from cosim.engine.lifecycle import Interrupted
+    from cosim.car.experiment import run
     csv = tmp_path / "timeseries.csv"
     stop = threading.Event()
 
@@ -105,7 +105,7 @@ def test_other_commands_stop_cleanly_too(system_ssp, fmu_dir, tmp_path, own_tmp,
             child.send_signal(signum)
             delivered += 1
         _, err = child.communicate(timeout=120)
-        # -signum: it came after cosim.cli's main had returned, while Python shut down,
+        # -signum: it came after cosim.cli.main's main had returned, while Python shut down,
         # and the default action ended the process (a shell shows 128 + the signal)
         code = 128 - child.returncode if child.returncode < 0 else child.returncode
         expected = 128 + signum if code != 0 else 0
@@ -146,7 +146,7 @@ def _signal_in_the_first_second(args, signum, rng_seed, tmpdir):
         held.release()
         _, err = child.communicate(timeout=300)
     code = child.returncode
-    # ended by the signal's default action (after cosim.cli's main returned, while Python
+    # ended by the signal's default action (after cosim.cli.main's main returned, while Python
     # shut down): a shell shows 128 + the signal, as it does for our own exit code
     return alive, (128 - code if code < 0 else code), err, held.text()
 
@@ -158,8 +158,8 @@ def test_a_signal_in_the_first_second_stops_every_command_60_times(
     """Before: a signal while Python imported the command's modules was dropped (``modes``
     exited 0 in 6 of 150 tries) or the handler failed inside that import ("ImportError:
     cannot import name 'Interrupted' from partially initialized module
-    'cosim.lifecycle'", exit 1). The moment is drawn after the child has installed its
-    handler (cosim.cli's first line): before that Python's own start runs with the default
+    'cosim.engine.lifecycle'", exit 1). The moment is drawn after the child has installed its
+    handler (cosim.cli.main's first line): before that Python's own start runs with the default
     dispositions (docs/faults.md says what happens then)."""
     from concurrent.futures import ThreadPoolExecutor
     jobs = [(_first_second_args(command, system_ssp, fmu_dir, tmp_path / f"o{i}"), signum,

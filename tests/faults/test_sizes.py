@@ -80,7 +80,7 @@ def test_a_coherent_road_at_an_absurd_speed_is_refused_at_once(system_ssp, tmp_p
 def test_the_coherent_grid_bound_is_the_memory_limit(monkeypatch):
     # the default road's grid: 20 s at 1 ms, 40 km/h: M = 2**16 >= 20002 + 20 / (a dt)
     from cosim.errors import UsageError
-    from cosim.road import ROAD_BYTES_PER_SAMPLE, generate_road
+    from cosim.car.road import ROAD_BYTES_PER_SAMPLE, generate_road
     a_dt = 2 * np.pi * 0.01 * (40 / 3.6) * 0.001
     m = 1 << (20002 + int(np.ceil(20 / a_dt))).bit_length()
     assert m == 65536
@@ -117,7 +117,7 @@ def test_a_sweep_grid_is_counted_as_a_product_before_it_is_expanded(system_ssp, 
 
 def test_the_sweep_limit_is_settable_and_counts_samples(monkeypatch):
     from cosim.errors import UsageError
-    from cosim.sweep.spec import expand
+    from cosim.runs.spec import expand
     monkeypatch.setenv("MRSC_MAX_SWEEP_RUNS", "6")
     assert len(expand({"seeds": 3, "controller.alpha": [0.2, 0.4]})) == 6
     with pytest.raises(UsageError, match=r"7 runs \(7 seeds\), above the limit of 6 runs"):
@@ -200,7 +200,7 @@ def _road_csv(path: Path, rows: int, bad_row=None) -> Path:
 
 def test_a_road_csv_is_read_only_up_to_the_time_the_run_needs(tmp_path):
     from cosim.errors import UsageError
-    from cosim.road_csv import read_road_csv
+    from cosim.car.road_csv import read_road_csv
     path = _road_csv(tmp_path / "long.csv", 200_000, bad_row=150_000)  # line 150,002
     road = read_road_csv(path, until=1.0)
     assert road.time[-1] >= 1.0 and road.time.size < 20_000  # a few blocks, not 200 000 rows
@@ -245,7 +245,7 @@ def test_ctrl_c_stops_the_reading_of_a_road_csv(system_ssp, tmp_path):
 
 def test_a_road_csv_above_the_memory_limit_is_refused_as_it_is_read(tmp_path, monkeypatch):
     from cosim.errors import UsageError
-    from cosim.road_csv import read_road_csv
+    from cosim.car.road_csv import read_road_csv
     path = _road_csv(tmp_path / "big.csv", 100_000)  # 100 000 x 5 doubles = 4 MB
     monkeypatch.setenv("MRSC_MAX_MEMORY_BYTES", "1M")
     with pytest.raises(UsageError, match=r"big.csv: its rows up to line [\d,]+ already take "
@@ -262,7 +262,7 @@ def test_a_padded_zip_bomb_is_refused_on_its_total(system_ssp, tmp_path):
     padding that keeps the whole archive under the ratio: refused by the total of the
     entries compressed above the ratio, before a byte is written. (40 entries here: the
     same shape, ten times smaller.)"""
-    from cosim.archive import ArchiveError, check_archive
+    from cosim.engine.archive import ArchiveError, check_archive
     bomb = tmp_path / "padded.ssp"
     with zipfile.ZipFile(system_ssp) as zi, zipfile.ZipFile(bomb, "w") as zo:
         for info in zi.infolist():

@@ -60,7 +60,7 @@ def test_workers_outside_the_range_is_a_named_error(system_ssp, tmp_path, own_tm
 
 
 def test_workers_is_checked_in_the_api(system_ssp, tmp_path):
-    from cosim.sweep import check_workers, max_workers, open_client, run_sweep
+    from cosim.studies.sweep import check_workers, max_workers, open_client, run_sweep
     for bad in (0, -2, 2.5, True, max_workers() + 1):
         with pytest.raises(ValueError, match=rf"from 1 to {max_workers()} .* but was "
                                              rf"{re.escape(repr(bad))}"):
@@ -110,7 +110,7 @@ BAD_RECORDS = {  # what a cache file holds instead of a record -> what the warni
 def test_cache_files_that_are_not_records_are_named_and_computed_again(system_ssp,
                                                                        tmp_path):
     """Before: a traceback (a list has no .get) or a blank row in results.csv."""
-    from cosim.sweep import expand, run_sweep
+    from cosim.studies.sweep import expand, run_sweep
     runs = expand({"seeds": len(BAD_RECORDS), **SHORT})
     first = run_sweep(runs, system_ssp, tmp_path, workers=2, plots=False, progress=False)
     assert first.n_failed == 0
@@ -161,9 +161,9 @@ def test_the_cli_warns_about_a_bad_record_and_writes_a_full_table(system_ssp, tm
 
 
 def test_record_problem_accepts_a_record_and_names_what_is_wrong():
-    from cosim.comfort import HEADLINE
-    from cosim.metrics import METRICS
-    from cosim.sweep import DEFAULTS, record_problem
+    from cosim.car.comfort import HEADLINE
+    from cosim.car.metrics import METRICS
+    from cosim.studies.sweep import DEFAULTS, record_problem
     rec = {"key": "k", "status": "ok", "error": None, "params": dict(DEFAULTS),
            "metrics": {m: 1.0 for m in [x.name for x in METRICS] + list(HEADLINE)},
            "wall_time_s": 0.5, "worker": "local", "system_sha256": "s"}
@@ -193,8 +193,8 @@ def _strict(text: str):
 
 def test_cache_records_are_strict_json_and_the_table_keeps_inf(tmp_path):
     """Before: ``"body_acc_rms": Infinity`` in the cache record."""
-    from cosim.sweep import Cache, result_columns
-    from cosim.sweep.output import table_row
+    from cosim.studies.sweep import Cache, result_columns
+    from cosim.studies.sweep.output import table_row
     cache = Cache(tmp_path)
     record = {"key": "k", "status": "ok", "error": None, "wall_time_s": 1.0,
               "params": {"seed": 1, "controller.alpha": float("nan")},
@@ -211,7 +211,7 @@ def test_cache_records_are_strict_json_and_the_table_keeps_inf(tmp_path):
 
 @pytest.mark.filterwarnings("ignore::RuntimeWarning")  # the mean of inf minus inf
 def test_the_alpha_study_json_is_strict(tmp_path):
-    from cosim.sweep import write_alpha_report
+    from cosim.studies.sweep import write_alpha_report
     rows = []
     for alpha in (0.25, 0.5, 0.75):
         for seed in (1, 2):
@@ -251,7 +251,7 @@ def test_a_signal_at_a_random_moment_stops_the_sweep_cleanly(system_ssp, tmp_pat
         first = child.stderr.readline()  # the sweep has started: signals are deferred
         assert first.startswith(f"sweep: {N_RUNS} runs into"), first
         # while the cluster starts or the runs go (a signal after the sweep returned, while
-        # Python shuts down, meets the default handlers again: cosim.cli's business)
+        # Python shuts down, meets the default handlers again: cosim.cli.main's business)
         time.sleep(rng.uniform(0.0, 2.0))
         if child.poll() is not None:  # it ended before the signal: nothing to check here
             child.communicate()
@@ -292,9 +292,9 @@ def test_a_signal_at_a_random_moment_stops_the_sweep_cleanly(system_ssp, tmp_pat
 
 _API_CHILD = """
 import json, os, signal, sys, threading
-from cosim import sweep
-from cosim.sweep import runner
-from cosim.lifecycle import Interrupted
+from cosim.studies import sweep
+from cosim.studies.sweep import runner
+from cosim.engine.lifecycle import Interrupted
 system, out, when = sys.argv[1], sys.argv[2], sys.argv[3]
 if when == "late":  # while the table is written, after the last run
     runs = sweep.expand({"seeds": 4, "duration": 0.5})

@@ -2,7 +2,7 @@
 accepts and the value, and the option that helps; no traceback, never "internal error"
 (exit 70, for our own bugs), and nothing that was bad accepted silently.
 
-Most commands run in this process (`cosim.cli.main`, the same code as the console
+Most commands run in this process (`cosim.cli.main.main`, the same code as the console
 script); the ones that start a dask cluster or could hang run as children."""
 import contextlib
 import io
@@ -18,7 +18,7 @@ from test_sizes import damper_system  # noqa: F401 - a fixture
 
 def _cli(*args):
     """``mr-cosim ARGS`` in this process: (exit code, stderr)."""
-    from cosim.cli import main
+    from cosim.cli.main import main
     err = io.StringIO()
     with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
         code = main([str(a) for a in args])
@@ -97,7 +97,7 @@ def test_a_malformed_scheduler_address_is_refused_at_once(system_ssp, tmp_path):
                                      "tcp://host:70000", "http://host:8786", ""])
 def test_the_scheduler_check(address):
     from cosim.errors import UsageError
-    from cosim.sweep.cluster import check_scheduler
+    from cosim.runs.cluster import check_scheduler
     with pytest.raises(UsageError, match=r"must be a dask scheduler's address"):
         check_scheduler(address)
 
@@ -106,7 +106,7 @@ def test_the_scheduler_check(address):
                                      "tls://10.0.0.1:8786", "tcp://[::1]:8786",
                                      "inproc://192.0.2.2/6586/1"])
 def test_the_scheduler_check_takes_dask_addresses(address):
-    from cosim.sweep.cluster import check_scheduler
+    from cosim.runs.cluster import check_scheduler
     assert check_scheduler(address) == address
 
 
@@ -266,7 +266,7 @@ def test_a_parameter_given_twice_in_one_ssv_is_refused_with_both_places(system_s
 @pytest.fixture(scope="module")
 def road_inside(fmu_dir):
     """FullVehicleRoad.ssp: the car with its road inside (a RoadPlayback FMU)."""
-    from cosim.build import build_road_system
+    from cosim.build.python_fmus import build_road_system
     return build_road_system(fmu_dir, log=lambda *_: None)[1][0]
 
 

@@ -4,7 +4,7 @@ import shutil
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 
-from cosim.fmi import Callbacks
+from cosim.engine.fmi import Callbacks
 
 
 class Instance:

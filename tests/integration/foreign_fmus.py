@@ -39,7 +39,7 @@ def compile_typed_echo(library: Path, stop_time: float = ECHO_DEFAULT_STOP_TIME,
     """Compiles typed_echo.c into the shared library ``library``; ``stop_time`` is the start
     value of the parameter stop_time (a compile-time define)."""
     import fmi_native
-    from cosim.native_build import find_compiler
+    from cosim.build.native import find_compiler
     compiler = find_compiler()
     if compiler is None:
         raise NoCompiler("no C compiler to build TypedEcho (set CC, or install gcc or clang)")
@@ -57,7 +57,7 @@ def build_typed_echo(out_dir, stop_time: float = ECHO_DEFAULT_STOP_TIME,
                      name: str = "TypedEcho") -> Path:
     """``out_dir/<name>.fmu``: TypedEcho with its binary for this platform and its source in
     ``sources/``; ``stop_time`` is the start value of its parameter stop_time [s]."""
-    from cosim.native_build import platform_folder
+    from cosim.build.native import platform_folder
     out_dir = Path(out_dir)
     folder, suffix = platform_folder()
     stage = out_dir / f"{name}_build"

@@ -264,8 +264,8 @@ def _compare(result, order, algorithm):
 @pytest.mark.parametrize("algorithm", ["gauss-seidel", "jacobi"])
 def test_every_type_unit_and_transformation_reaches_its_input(typed_ssp, algorithm, core,
                                                               tmp_path):
-    from cosim.algorithm import compiled_core
-    from cosim.master import simulate
+    from cosim.engine.algorithm import compiled_core
+    from cosim.engine.execution import simulate
     if core == "c" and compiled_core() is None:
         pytest.skip("the C loop is not installed")
     result = simulate(typed_ssp, duration=DURATION, step=H, algorithm=algorithm, core=core,
@@ -294,8 +294,8 @@ def test_every_type_unit_and_transformation_reaches_its_input(typed_ssp, algorit
 
 @pytest.mark.fmu
 def test_the_loops_agree_bit_for_bit_on_typed_systems(typed_ssp):
-    from cosim.algorithm import compiled_core
-    from cosim.master import simulate
+    from cosim.engine.algorithm import compiled_core
+    from cosim.engine.execution import simulate
     if compiled_core() is None:
         pytest.skip("the C loop is not installed")
     for algorithm in ("gauss-seidel", "jacobi"):
@@ -307,7 +307,7 @@ def test_the_loops_agree_bit_for_bit_on_typed_systems(typed_ssp):
 
 @pytest.mark.fmu
 def test_an_inline_binding_changes_the_result_and_none_applies_no_set(typed_ssp):
-    from cosim.master import simulate
+    from cosim.engine.execution import simulate
     default = simulate(typed_ssp, duration=DURATION, step=H)
     none = simulate(typed_ssp, duration=DURATION, step=H, scenario="none")
     assert none.settings.scenario is None and none.settings.values_set == {}
@@ -326,8 +326,8 @@ def test_an_inline_binding_changes_the_result_and_none_applies_no_set(typed_ssp)
 @pytest.mark.parametrize("core", ["c", "python"])
 def test_an_fmu_that_ends_itself_ends_the_run_cleanly(typed_echo_fmu, python_foreign_fmus,
                                                       tmp_path, core):
-    from cosim.algorithm import compiled_core
-    from cosim.master import simulate
+    from cosim.engine.algorithm import compiled_core
+    from cosim.engine.execution import simulate
     if core == "c" and compiled_core() is None:
         pytest.skip("the C loop is not installed")
     ssp = stopping_ssp(tmp_path, typed_echo_fmu, python_foreign_fmus)
@@ -368,8 +368,8 @@ def test_mr_cosim_run_ends_with_0_on_a_self_termination(typed_echo_fmu, python_f
 @pytest.mark.fmu
 def test_a_connection_between_two_types_is_refused_before_loading(typed_echo_fmu,
                                                                  python_foreign_fmus, tmp_path):
-    from cosim.master import simulate
-    from cosim.system import SystemDescriptionError
+    from cosim.engine.execution import simulate
+    from cosim.engine.system import SystemDescriptionError
     bad = SSD.replace('startConnector="count" endElement="echo" endConnector="n_in"',
                       'startConnector="count" endElement="echo" endConnector="b_in"')
     bad = bad.replace('<ssd:Connection startElement="source" startConnector="odd" '
@@ -404,8 +404,8 @@ def test_a_connection_between_two_types_is_refused_before_loading(typed_echo_fmu
 ])
 def test_what_cannot_be_converted_is_refused_by_name(typed_echo_fmu, python_foreign_fmus,
                                                      tmp_path, replace, message):
-    from cosim.master import simulate
-    from cosim.system import SystemDescriptionError
+    from cosim.engine.execution import simulate
+    from cosim.engine.system import SystemDescriptionError
     path = edited_ssp(tmp_path / "bad.ssp", typed_echo_fmu, python_foreign_fmus, *replace)
     with pytest.raises(SystemDescriptionError, match=message):
         simulate(path, duration=0.2, step=H)
@@ -413,7 +413,7 @@ def test_what_cannot_be_converted_is_refused_by_name(typed_echo_fmu, python_fore
 
 @pytest.mark.fmu
 def test_a_recorded_input_is_recorded_after_its_map(typed_ssp):
-    from cosim.master import simulate
+    from cosim.engine.execution import simulate
     result = simulate(typed_ssp, duration=DURATION, step=H,
                       record=["source.ramp", "echo.v", "source.x_mm", "echo.u"])
     data = result.data()
@@ -444,7 +444,7 @@ def test_libcosim_gives_our_jacobi_numbers_on_every_type(typed_echo_fmu, python_
     from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
     from libcosimpy.CosimObserver import CosimObserver
 
-    from cosim.master import simulate
+    from cosim.engine.execution import simulate
     ssp = write_ssp(tmp_path / "Typed.ssp", typed_echo_fmu, python_foreign_fmus,
                     ssd=_without_enumerations(SSD))
     n = round(DURATION / H)

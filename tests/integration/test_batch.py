@@ -1,12 +1,12 @@
-"""cosim.batch, the one batch runner of compare, bench and sweep: its records are those of
-cosim.car.run called directly, in process and on dask alike; failures are recorded or
+"""cosim.runs.batch, the one batch runner of compare, bench and sweep: its records are those of
+cosim.car.experiment.run called directly, in process and on dask alike; failures are recorded or
 raised; identical jobs all run; the series come back and stay out of the cache."""
 import numpy as np
 import pytest
 
-from cosim.algorithm import CosimError
-from cosim.batch import Batch, Job, run_batch
-from cosim.sweep.cache import Cache
+from cosim.engine.algorithm import CosimError
+from cosim.runs.batch import Batch, Job, run_batch
+from cosim.runs.cache import Cache
 
 pytestmark = pytest.mark.fmu
 
@@ -30,9 +30,9 @@ def client(tmp_path_factory):
 
 
 def _direct(system, scenario, seed, parameters=None):
-    """The same run without the batch: the road and cosim.car.run called here."""
-    from cosim.car import run
-    from cosim.road import generate_road
+    """The same run without the batch: the road and cosim.car.experiment.run called here."""
+    from cosim.car.experiment import run
+    from cosim.car.road import generate_road
     road = generate_road("D", 40.0, duration=SHORT["duration"] + SHORT["step"],
                          dt=SHORT["step"], seed=seed, mode="delayed")
     return run(system, scenario=scenario, road=road, record=SIGNALS, parameters=parameters,

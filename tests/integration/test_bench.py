@@ -6,7 +6,7 @@ import shutil
 
 import pytest
 
-from cosim.bench import native_systems, run_bench, table
+from cosim.studies.bench import native_systems, run_bench, table
 
 pytestmark = [pytest.mark.fmu, pytest.mark.slow]
 

@@ -39,8 +39,8 @@ def environment() -> dict:
 
 
 def fingerprint(system, scenario, algorithm, core) -> dict:
-    from cosim.car import run
-    from cosim.road import generate_road
+    from cosim.car.experiment import run
+    from cosim.car.road import generate_road
     road = generate_road("D", 40.0, duration=1.01, dt=0.001, seed=1)
     result = run(system, scenario=scenario, road=road, duration=1.0, algorithm=algorithm,
                  core=core)
@@ -62,7 +62,7 @@ def recorded():
 @pytest.mark.parametrize("algorithm", ALGORITHMS)
 @pytest.mark.parametrize("scenario", SCENARIOS)
 def test_series_are_those_of_the_earlier_code(system_ssp, recorded, scenario, algorithm, core):
-    from cosim.algorithm import compiled_core
+    from cosim.engine.algorithm import compiled_core
     if core == "c" and compiled_core() is None:
         pytest.skip("the C loop is not installed (test_master says so in a failing test)")
     want = recorded["runs"][f"{scenario}/{algorithm}/{core}"]

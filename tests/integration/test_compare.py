@@ -6,8 +6,8 @@ from pathlib import Path
 
 import pytest
 
-from cosim.compare import PAPER, compare, markdown_table, write_report
-from cosim.metrics import METRIC_NAMES
+from cosim.studies.compare import PAPER, compare, markdown_table, write_report
+from cosim.car.metrics import METRIC_NAMES
 
 pytestmark = pytest.mark.fmu
 
@@ -81,9 +81,9 @@ def test_cli_compare_json(system_ssp, tmp_path):
 
 def test_the_report_has_the_iso_2631_table_beside_the_unweighted_one(small, system_ssp,
                                                                      tmp_path):
-    from cosim import comfort
-    from cosim.car import run
-    from cosim.road import generate_road
+    from cosim.car import comfort
+    from cosim.car.experiment import run
+    from cosim.car.road import generate_road
     doc = small.to_json()["comfort_iso2631"]
     assert set(doc["controllers"]["passive"]) == set(comfort.HEADLINE)
     # the passive figure of seed 1, from the whole series of the same run made here

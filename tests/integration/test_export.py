@@ -1,7 +1,7 @@
 """``mr-cosim export-system``: the whole car as one FMU (fmpy's container FMU), its
 validation, and its numbers against our master's Jacobi mode.
 
-What the tests establish (see cosim.export): the container steps the components
+What the tests establish (see cosim.build.export): the container steps the components
 Jacobi-style and, with the connections in `exchange_order`, exchanges exactly the values of
 libcosim's and our Jacobi; like fmpy's simulate_ssp it exchanges values in initialisation
 mode only, so the dampers' first step sees 0 A instead of the controller's command at t0
@@ -18,10 +18,10 @@ import zipfile
 import numpy as np
 import pytest
 
-from cosim.export import add_parser, container_names, exchange_order, export_system
-from cosim.road import generate_road
-from cosim.ssp import SCENARIOS, SYSTEM_COMPONENTS
-from cosim.system import Connection
+from cosim.build.export import add_parser, container_names, exchange_order, export_system
+from cosim.car.road import generate_road
+from cosim.car.system import SCENARIOS, SYSTEM_COMPONENTS
+from cosim.engine.system import Connection
 
 pytestmark = pytest.mark.fmu
 
@@ -72,7 +72,7 @@ def _container_run(container, road, start_values=None, stop=T, interval=H):
 
 
 def _ours(system_ssp, road, parameters=None):
-    from cosim.car import run
+    from cosim.car.experiment import run
     record = sorted(set(STATES.values()) | set(FORCES.values())
                     | {f"vehicle.{n}" for n in ACCELERATIONS}
                     | {f"damper_{c}.I_eff" for c in CORNERS})
@@ -130,7 +130,7 @@ def test_the_container_declares_only_the_platforms_every_component_has(container
     from the component FMUs themselves)."""
     from fmpy import read_model_description
 
-    from cosim.system import open_system
+    from cosim.engine.system import open_system
     held = None
     with open_system(system_ssp) as sysd:
         for component in sysd.components:
@@ -246,7 +246,7 @@ def test_a_host_step_of_ten_internal_steps_holds_the_road_over_it(container, sys
                                                                   road):
     """A host step of 10 ms: the container makes ten 1 ms steps on the road the host set at
     the start of the host step. Our master, fed that staircase road, gives the same."""
-    from cosim.road import RoadProfile
+    from cosim.car.road import RoadProfile
     theirs = _container_run(container, road, NO_LAG, stop=0.5, interval=0.01)
     held = road.tracks[(np.arange(len(road.time)) // 10) * 10]
     staircase = RoadProfile(time=road.time, tracks=held)
@@ -326,7 +326,7 @@ def test_the_container_and_the_road_fmu_run_in_a_python_without_the_project(
 
     from fmu_helpers import clean_python_path
 
-    from cosim.build import build_road_fmu
+    from cosim.build.python_fmus import build_road_fmu
     road_fmu, _ = build_road_fmu(tmp_path, road)
     deps = clean_python_path(tmp_path)
     script = tmp_path / "clean.py"

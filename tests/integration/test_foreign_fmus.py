@@ -264,7 +264,7 @@ def test_typed_echo_state_taken_before_a_discard_undoes_the_termination(echo):
 def test_typed_echo_is_clean_under_valgrind(tmp_path):
     """A C host (foreign_fixtures/echo_host.c) drives every function of TypedEcho under
     valgrind memcheck: no invalid access, no leak."""
-    from cosim.native_build import find_compiler
+    from cosim.build.native import find_compiler
     import fmi_native
     compiler = find_compiler()
     library = compile_typed_echo(tmp_path / "TypedEcho.so", extra_flags=["-g", "-O0"])

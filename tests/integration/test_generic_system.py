@@ -62,7 +62,7 @@ SSV = f"""<?xml version="1.0" encoding="UTF-8"?>
 def build_integrator(out: Path) -> Path:
     """The C FMU: the fixture's model on the shared glue, compiled here."""
     import fmi_native
-    from cosim.native_build import (GLUE_FILES, compile_shared_library, find_compiler,
+    from cosim.build.native import (GLUE_FILES, compile_shared_library, find_compiler,
                                     platform_folder, variables_header)
     compiler = find_compiler()
     if compiler is None:
@@ -118,8 +118,8 @@ def analytic(t, h, algorithm):
 @pytest.mark.parametrize("core", ["c", "python"])
 @pytest.mark.parametrize("algorithm", ["jacobi", "gauss-seidel"])
 def test_ramp_into_integrator_gives_the_analytic_sum(ssp, algorithm, core):
-    from cosim.algorithm import compiled_core
-    from cosim.master import simulate
+    from cosim.engine.algorithm import compiled_core
+    from cosim.engine.execution import simulate
     if core == "c" and compiled_core() is None:
         pytest.skip("the C loop is not installed")
     h = 0.01
@@ -139,7 +139,7 @@ def test_ramp_into_integrator_gives_the_analytic_sum(ssp, algorithm, core):
 @pytest.mark.fmu
 @pytest.mark.native
 def test_the_result_tends_to_the_continuous_solution_as_h_r_t_over_2(ssp):
-    from cosim.master import simulate
+    from cosim.engine.execution import simulate
     for h in (0.1, 0.01, 0.001):
         y = simulate(ssp, duration=1.0, step=h, scenario="slope",
                      algorithm="jacobi").data()["integrator.y"][-1]
@@ -149,7 +149,7 @@ def test_the_result_tends_to_the_continuous_solution_as_h_r_t_over_2(ssp):
 @pytest.mark.fmu
 @pytest.mark.native
 def test_overrides_and_the_fmus_own_defaults(ssp):
-    from cosim.master import simulate
+    from cosim.engine.execution import simulate
     # no parameter set: the FMUs' own start values (u0 = 0, r = 1, y0 = 0)
     y = simulate(ssp, duration=1.0, step=0.5, algorithm="jacobi").data()["integrator.y"]
     assert list(y) == [0.0, 0.0, 0.25]  # 0.5 * u(0) = 0, then + 0.5 * u(0.5) = 0.25
@@ -163,7 +163,7 @@ def test_overrides_and_the_fmus_own_defaults(ssp):
 def test_an_unconnected_input_keeps_its_start_value_and_is_listed(fmus, tmp_path):
     # FMI 2.0 and SSP 1.0 let an input stay unconnected: it keeps its start value (u = 0 in
     # Integrator.xml), so dy/dt = 0 and y stays at y0 while the ramp runs on
-    from cosim.master import simulate
+    from cosim.engine.execution import simulate
     free = write_ssp(tmp_path / "dangling.ssp", *fmus, connections="")
     result = simulate(free, duration=0.1, step=0.01, scenario="slope", out_dir=tmp_path / "o")
     data = result.data()

@@ -25,12 +25,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cosim.build import build_road_fmu, build_road_system, default_road, road_table_bytes
-from cosim.road import generate_road
-from cosim.ssp import (DEFAULT_SCENARIO, ROAD_FMU_FILE, ROAD_SSP_FILE_NAME,
+from cosim.build.python_fmus import build_road_fmu, build_road_system, default_road, road_table_bytes
+from cosim.car.road import generate_road
+from cosim.car.system import (DEFAULT_SCENARIO, ROAD_FMU_FILE, ROAD_SSP_FILE_NAME,
                        ROAD_SYSTEM_COMPONENTS, ROAD_SYSTEM_CONNECTIONS, SCENARIOS,
                        SYSTEM_COMPONENTS, build_road_system_ssp, project_road_system)
-from cosim.system import check_system
+from cosim.engine.system import check_system
 
 pytestmark = pytest.mark.fmu
 
@@ -75,7 +75,7 @@ def road_folder(road_ssp, tmp_path_factory):
 
 
 def _ours(system_ssp, road, parameters=None):
-    from cosim.car import run
+    from cosim.car.experiment import run
     result = run(system_ssp, scenario="combined", road=road, duration=T, step=H,
                  algorithm="jacobi", record=SIGNALS, parameters=parameters)
     assert result.status == "ok"
@@ -99,7 +99,7 @@ def _fmpy(road_ssp, extra=None):
     from fmpy.ssp.simulation import simulate_ssp
     from fmpy.ssp.ssd import Parameter
 
-    from cosim.ssp import fmpy_parameter_set
+    from cosim.car.system import fmpy_parameter_set
     ps = fmpy_parameter_set(road_ssp, DEFAULT_SCENARIO)
     for name, value in (extra or {}).items():
         ps.parameters.append(Parameter(name=name, type="Real", value=value))
@@ -167,7 +167,7 @@ def test_the_road_fmu_refuses_a_step_past_the_end_of_its_profile(road_folder):
     from fmpy import extract, read_model_description
     from fmpy.fmi2 import FMU2Slave
 
-    from cosim.fmi import Callbacks
+    from cosim.engine.fmi import Callbacks
     fmu = road_folder / "resources" / ROAD_FMU_FILE
     md = read_model_description(str(fmu))
     messages = []
@@ -221,7 +221,7 @@ def test_the_self_contained_archive_is_valid_ssp_and_checks_clean(road_ssp, road
                 bound.update({(element.name, p.name): convert[p.type](p.value)
                               for p in ps.parameters})
     # but the FMI Enumeration controller.strategy: libcosim aborts on an ssv:Enumeration and
-    # cannot set the variable, which stays at its start value, the default's (cosim.ssp)
+    # cannot set the variable, which stays at its start value, the default's (cosim.car.system)
     want = {k: v for k, v in SCENARIOS[DEFAULT_SCENARIO].items()
             if k != ("controller", "strategy")}
     assert bound == want and all(type(bound[k]) is type(v) for k, v in want.items())
@@ -370,7 +370,7 @@ def test_the_readme_quotes_the_tested_example():
 def test_our_master_runs_the_self_contained_archive_with_the_same_numbers(road_ssp, ours):
     # our reader takes the component-level bindings (the combined scenario) of the archive;
     # in Jacobi the road FMU's output at t_k is the profile at t_k, as our system input is
-    from cosim.car import run
+    from cosim.car.experiment import run
     theirs = run(road_ssp, scenario=DEFAULT_SCENARIO, road=None, duration=T, step=H,
                  algorithm="jacobi", record=SIGNALS).data()
     for name in SIGNALS:
@@ -378,8 +378,8 @@ def test_our_master_runs_the_self_contained_archive_with_the_same_numbers(road_s
 
 
 def test_the_archives_component_bindings_are_its_default_parameter_set(road_ssp):
-    from cosim.ssp import SCENARIOS
-    from cosim.system import open_system
+    from cosim.car.system import SCENARIOS
+    from cosim.engine.system import open_system
     with open_system(road_ssp) as system:
         assert system.default_parameter_set == DEFAULT_SCENARIO
         assert system.parameter_sets[DEFAULT_SCENARIO] == SCENARIOS[DEFAULT_SCENARIO]
@@ -388,7 +388,7 @@ def test_the_archives_component_bindings_are_its_default_parameter_set(road_ssp)
 def test_a_component_binding_to_a_file_is_named(road_folder, tmp_path):
     import shutil
 
-    from cosim.system import SystemDescriptionError, open_system
+    from cosim.engine.system import SystemDescriptionError, open_system
     folder = tmp_path / "edited"
     shutil.copytree(road_folder, folder)
     shutil.copy(folder / "resources" / "combined.ssv", folder / "resources" / "vehicle.ssv")

@@ -6,8 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from cosim import inverse
-
+from cosim.studies import inverse
 ROOT = Path(__file__).resolve().parents[2]
 DOC = ROOT / "docs" / "inverse_study.json"
 CONFIG = ROOT / "docs" / "inverse_study.toml"
@@ -60,10 +59,10 @@ def test_the_summary_of_the_checked_points_is_what_their_runs_give():
 @pytest.mark.fmu
 @pytest.mark.native
 def test_the_band_metric_of_a_run_is_what_compare_reports(native_fmus):
-    """The worker's band metrics (cosim.sweep.tasks.run_one with band_hz) are compare's 0-3 Hz
+    """The worker's band metrics (cosim.runs.tasks.run_one with band_hz) are compare's 0-3 Hz
     figures of the same run, bit for bit, and the record keeps no series for them."""
-    from cosim.compare import BAND_NAMES, compare
-    from cosim.sweep.tasks import run_one
+    from cosim.studies.compare import BAND_NAMES, compare
+    from cosim.runs.tasks import run_one
     system = native_fmus / "FullVehicleNative.ssp"
     result = compare(system, seeds=[2], duration=4.0, controllers=("passive", "combined"))
     for c in ("passive", "combined"):

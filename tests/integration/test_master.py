@@ -8,9 +8,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cosim.algorithm import CosimError
-from cosim.car import DEFAULT_RECORD, run
-from cosim.road import generate_road
+from cosim.engine.algorithm import CosimError
+from cosim.car.experiment import DEFAULT_RECORD, run
+from cosim.car.road import generate_road
 
 pytestmark = pytest.mark.fmu
 
@@ -47,7 +47,7 @@ def test_a_short_combined_run_gives_metrics_and_series(system_ssp, tmp_path):
 
 
 def test_metrics_are_those_of_the_recorded_series(system_ssp):
-    from cosim.metrics import metrics_from_series
+    from cosim.car.metrics import metrics_from_series
     result = run(system_ssp, scenario="skyhook", road=_road(0.5), duration=0.5)
     again = metrics_from_series(result.data())
     assert set(again) <= set(result.metrics)  # the comfort figures beside them
@@ -69,7 +69,7 @@ def test_a_flat_road_leaves_the_car_at_rest(system_ssp, scenario, algorithm):
 def test_gauss_seidel_is_closer_to_the_reference_than_jacobi(system_ssp):
     # the monolithic reference (scipy, no FMI) is the independent yardstick; Jacobi steps
     # the plant on damper forces one more step old, so its error is the larger
-    from cosim.reference import simulate_reference
+    from cosim.car.reference import simulate_reference
     road = _road(2.0)
     ref = simulate_reference("passive", road, 2.0, record=("vehicle.a_g",),
                              system=system_ssp).metrics
@@ -92,7 +92,7 @@ def test_parameter_overrides_reach_the_fmus(system_ssp):
 
 
 def test_a_parameter_outside_its_declared_range_is_refused_before_any_fmu_loads(system_ssp):
-    from cosim.params import ParameterError
+    from cosim.engine.params import ParameterError
     before = _leftover_run_folders()
     for value in (-3.0, 0.0):
         with pytest.raises(ParameterError, match=r"^vehicle.sprung_mass must be a finite number "
@@ -225,17 +225,17 @@ def test_cli_run_names_a_malformed_road_csv(system_ssp, tmp_path):
 
 
 def test_the_compiled_stepping_loop_is_installed():
-    # pip install . builds it (cosim/_stepcore.c); it is optional so that a machine without
+    # pip install . builds it (cosim/engine/_stepcore.c); it is optional so that a machine without
     # a C compiler still installs the package, which is why this test says it plainly
-    from cosim.algorithm import compiled_core
+    from cosim.engine.algorithm import compiled_core
     assert compiled_core() is not None, (
-        "_mrsc_stepcore is not importable: install the package (pip install .) with a C "
+        "cosim.engine._stepcore is not importable: install the package (pip install .) with a C "
         "compiler; without it the master runs its stepping loop in Python, about 2 x slower")
 
 
 @pytest.mark.parametrize("algorithm", ["gauss-seidel", "jacobi"])
 def test_the_c_and_the_python_loop_give_the_same_numbers_bit_for_bit(system_ssp, algorithm):
-    from cosim.algorithm import compiled_core
+    from cosim.engine.algorithm import compiled_core
     if compiled_core() is None:
         pytest.skip("the compiled loop is not installed (see the test above)")
     runs = {core: run(system_ssp, scenario="combined", road=_road(0.6, seed=4), duration=0.6,
@@ -253,7 +253,7 @@ def test_the_c_and_the_python_loop_give_the_same_numbers_bit_for_bit(system_ssp,
 
 @pytest.mark.parametrize("core", ["c", "python"])
 def test_a_failure_mid_run_is_reported_alike_by_both_loops(system_ssp, tmp_path, core):
-    from cosim.algorithm import compiled_core
+    from cosim.engine.algorithm import compiled_core
     if core == "c" and compiled_core() is None:
         pytest.skip("the compiled loop is not installed")
     with pytest.raises(CosimError, match=r"vehicle: fmi2DoStep failed with status fmi2Discard "
@@ -306,9 +306,9 @@ def test_as_dataframe_names_what_it_needs(system_ssp, monkeypatch):
 
 def test_comfort_figures_while_the_run_goes_equal_those_of_the_whole_series(system_ssp,
                                                                              tmp_path):
-    """ISO 2631-1 figures accumulated block by block (cosim.comfort.ComfortObserver, which
-    the car adds) against cosim.comfort.metrics on the whole recorded series."""
-    from cosim import comfort
+    """ISO 2631-1 figures accumulated block by block (cosim.car.comfort.ComfortObserver, which
+    the car adds) against cosim.car.comfort.metrics on the whole recorded series."""
+    from cosim.car import comfort
     record = DEFAULT_RECORD + tuple(f"vehicle.a_s_{c}" for c in ("FL", "FR", "RL", "RR"))
     result = run(system_ssp, scenario="combined", road=_road(3.0, seed=4), duration=3.0,
                  out_dir=tmp_path / "run", record=record)

@@ -16,8 +16,8 @@ from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 from fmpy.validation import validate_fmu
 
-from cosim.fmi import Callbacks
-from cosim.native_build import CFLAGS, find_compiler
+from cosim.engine.fmi import Callbacks
+from cosim.build.native import CFLAGS, find_compiler
 
 pytestmark = [pytest.mark.fmu, pytest.mark.native]
 
@@ -540,7 +540,7 @@ def test_open_loop_each_native_fmu_gives_the_python_twins_outputs(native_dir, tw
                                                                   name):
     """Fed the recorded inputs of a 20 s combined run, alone (so that no on/off switching
     can amplify a difference), each twin gives the Python twin's outputs: the largest
-    difference of each output at most 1e-12 times its RMS (cosim.twins)."""
+    difference of each output at most 1e-12 times its RMS (cosim.studies.twins)."""
     evidence = twins_evidence["open_loop"][name]
     md = read_model_description(str(_fmu(native_dir, name)))
     assert evidence["outputs"] == len([v for v in md.modelVariables if v.causality == "output"])
@@ -559,7 +559,7 @@ def test_closed_loop_passive_series_agree_within_1e_9(twins_evidence):
 @needs_cc
 @pytest.mark.slow
 def test_closed_loop_controlled_rms_agree_within_half_a_percent_over_5_seeds(twins_evidence):
-    from cosim.twins import METRICS
+    from cosim.studies.twins import METRICS
     assert twins_evidence["seeds"] == 5
     assert set(twins_evidence["controlled"]) == {"skyhook", "combined"}
     for scenario, worst in twins_evidence["controlled"].items():
@@ -568,8 +568,8 @@ def test_closed_loop_controlled_rms_agree_within_half_a_percent_over_5_seeds(twi
 
 
 def _metrics(system, seed=2, **kw):
-    from cosim.car import run
-    from cosim.road import generate_road
+    from cosim.car.experiment import run
+    from cosim.car.road import generate_road
     road = generate_road("D", 40.0, duration=20.001, dt=0.001, seed=seed, mode="delayed")
     result = run(system, scenario="combined", road=road, duration=20.0, record=(), **kw)
     assert result.status == "ok"
@@ -579,7 +579,7 @@ def _metrics(system, seed=2, **kw):
 @needs_cc
 @pytest.mark.slow
 def test_mixed_systems_native_controller_in_the_python_car_and_back(fmu_dir, native_dir):
-    from cosim.twins import METRICS
+    from cosim.studies.twins import METRICS
     python = _metrics(fmu_dir / "FullVehicle.ssp")
     mixed = [_metrics(fmu_dir / "FullVehicle.ssp",
                       replace={"controller": str(_fmu(native_dir, "SuspensionController"))}),

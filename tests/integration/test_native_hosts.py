@@ -46,14 +46,14 @@ from test_export import (ACCELERATIONS, CORNERS, FORCES, NO_LAG, STATES, _contai
                          _ours)
 from test_interop import SIGNALS
 
-from cosim.export import add_parser, export_system
-from cosim.road import generate_road
-from cosim.ssp import NATIVE_ROAD_SYSTEM_NAME, NATIVE_SYSTEM_NAME, ROAD_SSP_FILE_NAME
+from cosim.build.export import add_parser, export_system
+from cosim.car.road import generate_road
+from cosim.car.system import NATIVE_ROAD_SYSTEM_NAME, NATIVE_SYSTEM_NAME, ROAD_SSP_FILE_NAME
 
 pytestmark = [pytest.mark.fmu, pytest.mark.native]
 
 H = 0.001  # [s] communication step
-T_ROAD = 20.0  # [s] the road of the self-contained systems (cosim.build.default_road)
+T_ROAD = 20.0  # [s] the road of the self-contained systems (cosim.build.python_fmus.default_road)
 N_ROAD = round(T_ROAD / H)
 T = 1.0  # [s] the shorter comparisons
 N = round(T / H)
@@ -150,7 +150,7 @@ def libcosim_native(native_fmus, tmp_path_factory):
 
 
 def _ours_jacobi(ssp: Path, duration: float) -> dict:
-    from cosim.car import run
+    from cosim.car.experiment import run
     result = run(ssp, scenario="combined", road=None, duration=duration, step=H,
                  algorithm="jacobi", record=SIGNALS)
     assert result.status == "ok"
@@ -418,7 +418,7 @@ def c_host(native_fmus, tmp_path_factory):
     """`C_HOST`, compiled (native_fmus: a C compiler is there)."""
     import fmi_native
 
-    from cosim.native_build import find_compiler
+    from cosim.build.native import find_compiler
     work = tmp_path_factory.mktemp("c_host")
     host = work / "host"
     (work / "host.c").write_text(C_HOST)
@@ -541,7 +541,7 @@ def test_export_system_native_command(native_fmus, system_ssp, tmp_path, capsys)
     assert not bad.exists()
     # the default systems, by name
     assert _cli().parse_args(["export-system", "--out", "x.fmu"]).system is None
-    from cosim.export import DEFAULT_NATIVE_SYSTEM
+    from cosim.build.export import DEFAULT_NATIVE_SYSTEM
     assert DEFAULT_NATIVE_SYSTEM.name == f"{NATIVE_SYSTEM_NAME}.ssp"
 
 
@@ -550,7 +550,7 @@ def test_the_native_container_passes_our_compliance_checker_strictly(native_cont
     FMI 2.0.4 section 2.2.7) on every variable and logs in categories it does not declare
     (section 2.1.5); the export corrects both, so the checker finds no error and no
     warning."""
-    from cosim.validate import Experiment, validate
+    from cosim.validate.core import Experiment, validate
     from xml.etree import ElementTree as ET
     with zipfile.ZipFile(native_container) as z:
         root = ET.fromstring(z.read("modelDescription.xml"))

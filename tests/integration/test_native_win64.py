@@ -8,7 +8,7 @@
   runs it from the linux64 binaries: the recordings are equal bit for bit, or, where the C
   libraries' math functions differ (native_fixtures/libm_probe.c, compiled for both, says
   which), within 1e-12 of each signal's RMS.
-* The host's run on Linux is our master's Jacobi run (cosim.car.run) bit for bit.
+* The host's run on Linux is our master's Jacobi run (cosim.car.experiment.run) bit for bit.
 * Source-code FMUs (FMI 2.0.4, 2.3): the four twins' ``sources/``, each compiled with
   ``-DFMI2_FUNCTION_PREFIX=<id>_``, link into one program with the same host (static
   binding) and give the shared libraries' run bit for bit; their objects define no
@@ -28,9 +28,9 @@ import numpy as np
 import pytest
 from fmpy import read_model_description
 
-from cosim.native_build import (CFLAGS, WIN64_COMPILER, build_native_all, find_compiler,
+from cosim.build.native import (CFLAGS, WIN64_COMPILER, build_native_all, find_compiler,
                                 find_win64_compiler)
-from cosim.ssp import NATIVE_ROAD_SYSTEM_NAME
+from cosim.car.system import NATIVE_ROAD_SYSTEM_NAME
 
 pytestmark = [pytest.mark.fmu, pytest.mark.native]
 
@@ -149,8 +149,8 @@ def test_the_build_rebuilds_when_the_cross_compiler_comes_or_goes_and_says_so_on
 def test_the_native_container_carries_each_components_win64_dll(native_fmus, tmp_path):
     """mr-cosim export-system --native: the container's own library is fmpy's (it ships a
     win64 one); each component inside is a native twin with its DLL."""
-    from cosim.export import export_system
-    from cosim.ssp import NATIVE_SYSTEM_NAME
+    from cosim.build.export import export_system
+    from cosim.car.system import NATIVE_SYSTEM_NAME
     out = export_system(tmp_path / "Car.fmu", system=native_fmus / f"{NATIVE_SYSTEM_NAME}.ssp",
                         native=True)
     names = zipfile.ZipFile(out).namelist()
@@ -188,7 +188,7 @@ class Car:
     recorded."""
 
     def __init__(self, native_fmus: Path, work: Path):
-        from cosim.system import open_system, parameter_set
+        from cosim.engine.system import open_system, parameter_set
         self.work = work
         self.unpacked, self.fmus, self.instances = {}, [], []
         with open_system(native_fmus / f"{NATIVE_ROAD_SYSTEM_NAME}.ssp") as sysd:
@@ -280,8 +280,8 @@ def linux_run(car):
 @needs_cc
 def test_the_hosts_run_is_our_masters_jacobi_run(native_fmus, linux_run):
     """The host's plan mode, against a second implementation of the same exchange: our
-    master (cosim.car.run, Jacobi) on the same SSP, bit for bit in every recorded signal."""
-    from cosim.car import run
+    master (cosim.car.experiment.run, Jacobi) on the same SSP, bit for bit in every recorded signal."""
+    from cosim.car.experiment import run
     result = run(native_fmus / f"{NATIVE_ROAD_SYSTEM_NAME}.ssp", scenario=SCENARIO, road=None,
                  duration=T, step=H, algorithm="jacobi", record=list(linux_run))
     assert result.status == "ok"

@@ -1,7 +1,7 @@
 """The co-simulation against the monolithic reference (scipy, no FMI): within 1 %."""
 import pytest
 
-from cosim.compare import convergence
+from cosim.studies.compare import convergence
 
 pytestmark = [pytest.mark.fmu, pytest.mark.slow]
 

@@ -7,9 +7,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cosim.car import run
-from cosim.road import generate_road
-from cosim.system import SystemDescriptionError
+from cosim.car.experiment import run
+from cosim.car.road import generate_road
+from cosim.engine.system import SystemDescriptionError
 
 pytestmark = pytest.mark.fmu
 FIXTURES = Path(__file__).parent / "swap_fixtures"

@@ -7,8 +7,9 @@ from pathlib import Path
 
 import pytest
 
-from cosim import sweep
-from cosim.sweep import expand, run_sweep
+from cosim.studies import sweep
+from cosim.studies.sweep import expand, run_sweep
+from cosim.cli import sweep as sweep_cli
 
 pytestmark = pytest.mark.fmu
 
@@ -76,8 +77,8 @@ def test_a_killed_sweep_resumes_without_recomputing(system_ssp, tmp_path, client
     assert run_sweep(full, system_ssp, tmp_path, client=third, plots=False).n_submitted == 0
     assert third.submitted == []
     # a run of the sweep is a run of the master: same metrics
-    from cosim.car import run
-    from cosim.road import generate_road
+    from cosim.car.experiment import run
+    from cosim.car.road import generate_road
     spec = full[3]
     road = generate_road("D", 40.0, duration=0.201, dt=0.001, seed=spec["seed"])
     direct = run(system_ssp, scenario=spec["scenario"], road=road, duration=0.2, step=0.001,
@@ -119,7 +120,7 @@ def test_names_are_checked_against_the_system_before_any_run(system_ssp, tmp_pat
 
 def _cli(argv):
     parser = argparse.ArgumentParser(prog="mr-cosim")
-    sweep.add_parser(parser.add_subparsers(dest="command"))
+    sweep_cli.add_parser(parser.add_subparsers(dest="command"))
     args = parser.parse_args(argv)
     return args.func(args)
 
@@ -170,7 +171,7 @@ def test_an_existing_cluster_by_its_address(system_ssp, tmp_path, client):
 
 @pytest.mark.slow
 def test_throughput_is_runs_per_minute(system_ssp):
-    from cosim.bench import throughput
+    from cosim.studies.bench import throughput
     rate = throughput(system_ssp, n_runs=2, workers=1, duration=0.2)
     assert 1.0 < rate < 60_000
 

@@ -5,9 +5,9 @@ import zipfile
 import numpy as np
 import pytest
 
-from cosim.ssp import (FLAT_ROAD_SSD, SCENARIOS, SYSTEM_COMPONENTS, SYSTEM_CONNECTIONS,
+from cosim.car.system import (FLAT_ROAD_SSD, SCENARIOS, SYSTEM_COMPONENTS, SYSTEM_CONNECTIONS,
                        SYSTEM_INPUTS, write_system_ssp)
-from cosim.system import check_system, open_system
+from cosim.engine.system import check_system, open_system
 
 pytestmark = pytest.mark.fmu
 
@@ -106,7 +106,7 @@ def test_libcosim_runs_the_flat_road_variant_with_the_default_scenario(ssp_folde
     assert obs.last_boolean_values(damper, [d["passive"]]) == [False]
     # libcosim drops FMI 2.0 Enumeration variables ("Enumeration variable type not
     # supported ... will be ignored"): the variant leaves them out of its bindings and the
-    # controller runs at their start values, the default scenario's (cosim.ssp)
+    # controller runs at their start values, the default scenario's (cosim.car.system)
     assert "strategy" not in c and "body_input" not in c and "alpha" in c
     # flat road, static equilibrium: nothing moves
     z = obs.last_real_values(vehicle, [v[n] for n in ("z_g", "theta", "phi", "z_us_FL")])
@@ -137,7 +137,7 @@ def test_the_variant_for_libcosim_binds_no_enumeration(ssp_folder):
 def test_fmpy_parameter_set_gives_simulate_ssp_the_item_values(ssp_path):
     from fmpy.ssp.ssd import read_ssv
 
-    from cosim.ssp import fmpy_parameter_set
+    from cosim.car.system import fmpy_parameter_set
     # the file has the item's name; simulate_ssp sets an Enumeration with int(value)
     raw = {p.name: (p.type, p.value)
            for p in read_ssv(str(ssp_path), resource="resources/groundhook.ssv").parameters}
@@ -150,7 +150,7 @@ def test_fmpy_parameter_set_gives_simulate_ssp_the_item_values(ssp_path):
 def test_fmpys_simulate_ssp_runs_the_system(ssp_path):
     from fmpy.ssp.simulation import simulate_ssp
 
-    from cosim.ssp import fmpy_parameter_set
+    from cosim.car.system import fmpy_parameter_set
 
     def run(scenario, road):
         ps = fmpy_parameter_set(ssp_path, scenario)

@@ -34,9 +34,9 @@ TABLE = [
 
 
 def _outcome(system, name, value):
-    from cosim.algorithm import CosimError
-    from cosim.car import run
-    from cosim.road import generate_road
+    from cosim.engine.algorithm import CosimError
+    from cosim.car.experiment import run
+    from cosim.car.road import generate_road
     road = generate_road("D", 40.0, duration=0.02, dt=0.001, seed=1)
     try:
         result = run(system, scenario="combined", road=road, duration=0.01,

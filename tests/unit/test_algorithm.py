@@ -4,7 +4,7 @@ import math
 import numpy as np
 import pytest
 
-from cosim.algorithm import Route, SystemInputs, initialise, run_steps
+from cosim.engine.algorithm import Route, SystemInputs, initialise, run_steps
 
 
 class Integrator:
@@ -129,7 +129,7 @@ class Ramp:
 
 
 def test_lagging_inputs_are_those_whose_source_steps_later():
-    from cosim.algorithm import lagging_inputs
+    from cosim.engine.algorithm import lagging_inputs
     order = ["vehicle", "controller", "damper"]
     sources = [["damper", None, "vehicle"], ["vehicle"], ["vehicle", "controller"]]
     assert lagging_inputs(order, sources) == [[0, 2], [], []]
@@ -158,7 +158,7 @@ def test_midpoint_extrapolation_integrates_a_lagging_ramp_exactly(extrapolate, e
 
 
 def test_a_failing_slave_stops_the_loop_and_the_observers_keep_every_completed_step():
-    from cosim.algorithm import CosimError
+    from cosim.engine.algorithm import CosimError
 
     class Failing(Gain):
         def do_step(self, time, step):
@@ -182,7 +182,7 @@ def test_a_failing_slave_stops_the_loop_and_the_observers_keep_every_completed_s
 def test_the_metrics_of_blocks_equal_a_row_by_row_accumulation_bit_for_bit():
     import math
 
-    from cosim.metrics import HEADLINE, MetricsAccumulator
+    from cosim.car.metrics import HEADLINE, MetricsAccumulator
     rows = np.random.default_rng(7).normal(size=(2500, 3)) * [1.0, 1e-3, 1e3]
     signals = ["vehicle.a_g", "vehicle.alpha_theta", "vehicle.alpha_phi"]
     sumsq, peak = np.zeros(3), np.zeros(3)  # the plain running sums, one sample at a time
@@ -208,7 +208,7 @@ def test_core_names_are_checked():
 
 
 def _core_arguments(**changes):
-    """A one-route plan for _mrsc_stepcore.run whose pointers are not called (n = 0) unless
+    """A one-route plan for cosim.engine._stepcore.run whose pointers are not called (n = 0) unless
     a test asks for steps; every array as run_steps builds it."""
     z = np.zeros
     args = dict(ptrs=np.ones((1, 10), dtype=np.uint64),
@@ -245,7 +245,7 @@ def _core_arguments(**changes):
     (dict(sys_slots=np.array([9], dtype=np.int64)), "system input slot 9 is outside the 2"),
 ])
 def test_the_compiled_loop_refuses_a_bad_plan_by_name(changes, message):
-    from cosim.algorithm import compiled_core
+    from cosim.engine.algorithm import compiled_core
     core = compiled_core()
     if core is None:
         pytest.skip("the compiled loop is not installed")

@@ -4,7 +4,7 @@ import zipfile
 
 import pytest
 
-from cosim.build import BUILD_INFO, FMUS, build_fmu, read_build_info, source_hash
+from cosim.build.python_fmus import BUILD_INFO, FMUS, build_fmu, read_build_info, source_hash
 
 
 @pytest.mark.fmu
@@ -33,7 +33,7 @@ def test_build_is_incremental_and_rebuilds_what_changed(tmp_path):
 # ------------------------------------------------------------------------ enumerations
 
 # pythonfmu 0.7's XML for a slave with an Integer parameter (it has no Enumeration class),
-# a Real parameter and an output, as cosim.build receives it
+# a Real parameter and an output, as cosim.build.python_fmus receives it
 _PYTHONFMU_XML = b"""<?xml version="1.0" encoding="UTF-8"?>
 <fmiModelDescription fmiVersion="2.0" modelName="M" guid="{0}" generationTool="PythonFMU 0.7.0"
     variableNamingConvention="structured">
@@ -67,7 +67,7 @@ def _mode_table(start_items=(("slow", 1), ("fast", 2), ("off", 5)), type_name="M
 def _completed(tmp_path, start=2, **table):
     from fmpy import read_model_description
 
-    from cosim.build import complete_model_description
+    from cosim.build.python_fmus import complete_model_description
     xml = _PYTHONFMU_XML.replace(b"{start}", str(start).encode())
     out = complete_model_description(xml, _mode_table(**table), "0" * 8 + "-0000-0000-0000-"
                                      + "0" * 12, "1.0")
@@ -140,9 +140,9 @@ def test_build_road_mode_sets_the_road_the_self_contained_system_plays(fmu_dir, 
     import shutil
     import zipfile
 
-    from cosim.build import DEFAULT_ROAD, ROAD_TABLE, road_table_bytes
-    from cosim.cli import main
-    from cosim.road import generate_road
+    from cosim.build.python_fmus import DEFAULT_ROAD, ROAD_TABLE, road_table_bytes
+    from cosim.cli.main import main
+    from cosim.car.road import generate_road
     out = tmp_path / "fmus"
     shutil.copytree(fmu_dir, out)
     assert main(["build", "--out", str(out), "--road-mode", "coherent"]) == 0

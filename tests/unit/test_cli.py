@@ -6,7 +6,7 @@ import pytest
 
 
 def _subcommands():
-    from cosim.cli import make_parser
+    from cosim.cli.main import make_parser
     parser = make_parser()
     sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
     return parser, sub.choices
@@ -33,8 +33,8 @@ def test_the_top_level_parser_names_the_exit_codes():
 
 def test_cli_py_only_assembles_the_commands():
     # every command's function lives in the module that registers it (its add_parser), not
-    # in cosim/cli.py
+    # in cosim/cli/main.py
     _, commands = _subcommands()
     here = [name for name, p in commands.items()
-            if p.get_default("func").__module__ == "cosim.cli"]
-    assert not here, f"commands defined in cosim/cli.py: {here}"
+            if p.get_default("func").__module__ == "cosim.cli.main"]
+    assert not here, f"commands defined in cosim/cli/main.py: {here}"

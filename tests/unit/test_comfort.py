@@ -1,4 +1,4 @@
-"""ISO 2631-1 comfort metrics (cosim.comfort) against the standard's own tables and closed
+"""ISO 2631-1 comfort metrics (cosim.car.comfort) against the standard's own tables and closed
 forms."""
 import math
 
@@ -6,8 +6,7 @@ import numpy as np
 import pytest
 from scipy import signal
 
-from cosim import comfort
-
+from cosim.car import comfort
 # ISO 2631-1:1997 Table 3 (principal weightings Wk, Wd, Wf) and Table 4 (additional
 # weightings Wc, We, Wj): the weighting factors x 1000 at the NOMINAL one-third-octave
 # centre frequencies, as printed in the standard (transcribed; Wk and Wd agree in two
@@ -257,7 +256,7 @@ def test_the_observer_block_by_block_equals_metrics_on_the_whole_series(blocks):
     """ComfortObserver (the filter state carried from block to block, the figures
     accumulated in constant memory) against comfort.metrics on the whole series at once;
     blocks shorter than the 1 s MTVV window included, and a shock late in the run."""
-    from cosim.comfort import ComfortObserver
+    from cosim.car.comfort import ComfortObserver
     dt = 1e-3
     n = 1 + sum(blocks)  # the initial point, then the blocks, as the master hands them
     rng = np.random.default_rng(3)

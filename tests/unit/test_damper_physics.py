@@ -4,7 +4,7 @@ import math
 import numpy as np
 import pytest
 
-from cosim.damper_loops import dissipated_energy, write_loops
+from cosim.studies.damper_loops import dissipated_energy, write_loops
 from damper_fmu import physics
 from damper_fmu.physics import DamperParams
 
@@ -49,7 +49,7 @@ def test_dissipated_energy_grows_with_current():
 def test_equivalent_damping_spans_the_papers_optimal_range():
     # Monte Carlo, independent of the quadrature in the code: E[F v] / E[v^2] for Gaussian v
     # at the passive car's RMS suspension velocity; targets 1200 and 2700 N*s/m (paper II.C)
-    from cosim.damper_identification import suspension_velocity_rms
+    from cosim.studies.damper_identification import suspension_velocity_rms
     sigma = suspension_velocity_rms()
     rng = np.random.default_rng(7)
     v = rng.normal(0, sigma, 400_000)
@@ -63,7 +63,7 @@ def test_equivalent_damping_spans_the_papers_optimal_range():
 
 
 def test_shipped_defaults_are_the_identified_values():
-    from cosim.damper_identification import identify_default
+    from cosim.studies.damper_identification import identify_default
     _, identified = identify_default()
     for name in ("alpha_0", "alpha_1", "c_0", "c_1", "beta", "delta"):
         assert getattr(P, name) == pytest.approx(getattr(identified, name), rel=1e-3), name
@@ -71,7 +71,7 @@ def test_shipped_defaults_are_the_identified_values():
 
 def test_suspension_velocity_rms_on_class_d_at_40_kmh():
     # the value the README and the module docstring quote
-    from cosim.damper_identification import suspension_velocity_rms
+    from cosim.studies.damper_identification import suspension_velocity_rms
     assert suspension_velocity_rms() == pytest.approx(0.411, abs=0.001)
 
 

@@ -1,4 +1,4 @@
-"""The figures (cosim.compare_plots, cosim.sweep.plots, cosim.damper_loops, cosim.figures)
+"""The figures (cosim.figures.compare, cosim.figures.sweep, cosim.studies.damper_loops, cosim.figures.style)
 rendered from small synthetic data: no two texts overlap as matplotlib lays them out, the
 format and dpi arguments work, and pyplot's global state is left alone."""
 import struct
@@ -7,9 +7,13 @@ import matplotlib
 import numpy as np
 import pytest
 
-from cosim import compare_plots, damper_loops, figures
-from cosim.sweep import plots as sweep_plots
-from cosim.compare import CompareResult
+from cosim.figures import compare as compare_plots
+
+from cosim.studies import damper_loops
+
+from cosim.figures import style as figures
+from cosim.figures import sweep as sweep_plots
+from cosim.studies.compare import CompareResult
 from damper_fmu import physics
 
 CONTROLLERS = ("passive", "skyhook", "combined")
@@ -57,7 +61,7 @@ def _sweep_rows(n_seeds=4):
 
 
 def _study():
-    """An alpha study shaped like cosim.sweep.alpha_study's result."""
+    """An alpha study shaped like cosim.studies.sweep.alpha_study's result."""
     alphas = [0.25, 0.5, 0.75, 1.0]
     mean = [0.632, 0.624, 0.631, 0.645]
     return {"metric": "body_acc_rms", "scenario": "combined", "seeds": [1, 2, 3, 4],

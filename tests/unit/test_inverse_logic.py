@@ -1,13 +1,13 @@
-"""The inverse study's own logic (cosim.inverse) and the band metric (cosim.metrics.band_rms)
+"""The inverse study's own logic (cosim.studies.inverse) and the band metric (cosim.car.metrics.band_rms)
 against hand-worked and analytic values; no FMU runs."""
 import math
 
 import numpy as np
 import pytest
 
-from cosim import inverse
+from cosim.studies import inverse
 from cosim.errors import UsageError
-from cosim.metrics import band_metric_name, band_rms
+from cosim.car.metrics import band_metric_name, band_rms
 
 
 # ------------------------------------------------------------------- the fit decision
@@ -179,7 +179,7 @@ def test_load_study_names_what_is_wrong(tmp_path):
 
 
 def test_damper_overrides_give_the_asked_equivalent_damping():
-    from cosim.damper_identification import suspension_velocity_rms
+    from cosim.studies.damper_identification import suspension_velocity_rms
     from damper_fmu.physics import DamperParams, equivalent_damping
     sigma = suspension_velocity_rms()
     over = inverse.damper_overrides(600.0, 4500.0, sigma)
@@ -209,16 +209,16 @@ def test_band_rms_of_white_noise_is_its_share_of_the_variance():
 def test_band_metric_names():
     assert band_metric_name("body_acc_rms") == "body_acc_rms_0_3hz"  # compare's name
     assert band_metric_name("roll_acc_rms", 2.5) == "roll_acc_rms_0_2p5hz"
-    from cosim.compare import BAND_NAMES
+    from cosim.studies.compare import BAND_NAMES
     assert set(BAND_NAMES.values()) == {band_metric_name(m) for m in inverse.RMS_METRICS}
 
 
 def test_a_band_key_differs_and_leaves_the_plain_key_as_it_was():
-    from cosim.sweep.spec import run_key
+    from cosim.runs.spec import run_key
     import hashlib
     import json
 
-    from cosim.sweep.spec import canonical
+    from cosim.runs.spec import canonical
     spec = {"scenario": "combined", "seed": 1}
     before = json.dumps({"run": canonical(spec), "system": "abc"}, sort_keys=True,
                         separators=(",", ":"))  # the key as every cache so far holds it
@@ -228,7 +228,7 @@ def test_a_band_key_differs_and_leaves_the_plain_key_as_it_was():
 
 
 def test_the_command_names_a_bad_study_without_a_traceback(tmp_path, capsys):
-    from cosim.cli import main
+    from cosim.cli.main import main
     bad = tmp_path / "study.toml"
     bad.write_text("[grid]\nroad_mode = ['bumpy']\n")
     assert main(["inverse", str(bad), "--out", str(tmp_path / "out")]) == 2

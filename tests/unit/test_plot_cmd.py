@@ -1,7 +1,7 @@
-"""``mr-cosim plot`` (cosim.plot_cmd): run folders of short real runs and CSV files written by
+"""``mr-cosim plot`` (cosim.cli.plot): run folders of short real runs and CSV files written by
 fmpy.util.write_csv from values made here; what is drawn is checked against the values
 (read back by fmpy's own reader for the runs), the units against the FMUs' model
-descriptions, and every figure with the text-overlap check of cosim.figures."""
+descriptions, and every figure with the text-overlap check of cosim.figures.style."""
 import math
 import struct
 import subprocess
@@ -13,8 +13,10 @@ import numpy as np
 import pytest
 from fmpy.util import read_csv, write_csv
 
-from cosim import figures, plot_cmd
-from cosim.cli import main
+from cosim.figures import style as figures
+
+from cosim.cli import plot as plot_cmd
+from cosim.cli.main import main
 
 DURATION = 0.5
 
@@ -43,8 +45,8 @@ def _lines(ax):
 @pytest.fixture(scope="module")
 def runs(system_ssp, tmp_path_factory):
     """Run folders of a passive and a combined run on the same road (0.5 s)."""
-    from cosim.car import run
-    from cosim.road import generate_road
+    from cosim.car.experiment import run
+    from cosim.car.road import generate_road
     base = tmp_path_factory.mktemp("plot_runs")
     road = generate_road("D", 40.0, duration=DURATION + 0.001, dt=0.001, seed=1)
     out = {}
@@ -116,7 +118,7 @@ def test_cli_overlay_default_out_and_a_run_result_from_python(runs, capsys, syst
     assert main(["plot", str(runs["combined"])]) == 0
     assert (runs["combined"] / "plot.png").stat().st_size > 10_000
     # a RunResult in memory: its own units and settings
-    from cosim.car import run
+    from cosim.car.experiment import run
     result = run(system_ssp, scenario="skyhook", road=None, duration=0.2, progress=False)
     fig = plot_cmd.plot(result, ["vehicle.defl_FR"])
     assert fig.axes[0].get_ylabel() == "[m]"

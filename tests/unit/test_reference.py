@@ -1,8 +1,8 @@
-"""The monolithic reference (cosim/reference.py) against independent results.
+"""The monolithic reference (cosim/car/reference.py) against independent results.
 
 Independent checks: eq. (11) as damper_fmu.physics.mr_force evaluates it; the exact
 zero-order-hold PlantModel at a small step; the covariance analysis of the passive car
-(cosim.damper_identification.stationary_covariance); solve_ivp on the plain discontinuous
+(cosim.studies.damper_identification.stationary_covariance); solve_ivp on the plain discontinuous
 equations; a nearly rigid suspension for a locked (stuck) one; the paper's Sec. V.A.
 """
 import math
@@ -11,11 +11,11 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from cosim import reference as ref
-from cosim.damper_identification import stationary_covariance
-from cosim.reference import resolve_parameters, simulate_reference
-from cosim.road import RoadProfile, generate_road
-from cosim.ssp import SCENARIOS
+from cosim.car import reference as ref
+from cosim.studies.damper_identification import stationary_covariance
+from cosim.car.reference import resolve_parameters, simulate_reference
+from cosim.car.road import RoadProfile, generate_road
+from cosim.car.system import SCENARIOS
 from damper_fmu.physics import DamperParams, mr_force
 from vehicle_fmu import physics as vehicle
 from vehicle_fmu.physics import PlantModel, VehicleParams
@@ -28,7 +28,7 @@ VEHICLE = [f"vehicle.{n}" for n in vehicle.OUTPUT_NAMES]
 def scenarios_of_the_built_system(system_ssp):
     """A scenario name is read from the system's parameter sets, as the master reads it:
     here those of the freshly built FullVehicle.ssp (for the module's fixtures too)."""
-    from cosim import car
+    from cosim.car import experiment as car
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(car, "DEFAULT_SYSTEM", system_ssp)
         yield
@@ -106,7 +106,7 @@ def test_right_hand_side_force_is_mr_force_off_zero():
 # --- parameters ---------------------------------------------------------------------------
 
 def test_scenarios_map_onto_the_dataclasses():
-    # cosim.ssp: the MR dampers carry all damping; passive: viscous dampers of the damper
+    # cosim.car.system: the MR dampers carry all damping; passive: viscous dampers of the damper
     # FMU's passive_damping (1800 N*s/m, paper Sec. II.C), the plant's own damping 0
     passive = resolve_parameters("passive")
     assert passive.vehicle.passive_damping == 0.0
@@ -151,7 +151,7 @@ def test_bad_parameters_are_named(scenario, parameters, message):
     (dict(rtol=-1.0), r"rtol must be a finite number > 0"),
     (dict(sample_period=0.002, parameters={"controller.sample_period": 0.001}),
      r"sample_period = 0\.002 s disagrees with the parameter controller\.sample_period"),
-    (dict(road="flat"), r"road must be a cosim\.road\.RoadProfile or None"),
+    (dict(road="flat"), r"road must be a cosim\.car\.road\.RoadProfile or None"),
 ])
 def test_bad_arguments_are_named(kwargs, message):
     args = dict(scenario="combined", road=generate_road(duration=0.1), duration=0.01)

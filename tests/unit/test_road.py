@@ -1,5 +1,5 @@
-"""Unit tests of cosim/road.py (road excitation, paper Sec. II.B, eq. (10)) and
-cosim/road_csv.py (measured profiles)."""
+"""Unit tests of cosim/car/road.py (road excitation, paper Sec. II.B, eq. (10)) and
+cosim/car/road_csv.py (measured profiles)."""
 
 import math
 
@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from scipy.signal import coherence, welch
 
-from cosim.road import (
+from cosim.car.road import (
     DEFAULT_TRACK_WIDTH,
     DEFAULT_WHEELBASE,
     ISO8608_G0,
@@ -22,7 +22,7 @@ from cosim.road import (
     road_model_track,
     road_model_variance,
 )
-from cosim.road_csv import read_road_csv
+from cosim.car.road_csv import read_road_csv
 
 V40 = 40.0 / 3.6  # 40 km/h in m/s (paper Sec. II.B speed)
 
@@ -352,12 +352,12 @@ def test_coherent_csv_round_trip(tmp_path):
 
 
 def test_default_road_mode_is_the_papers_delayed():
-    # decision (cosim/road.py docstring, docs/design.md): the shipped road is the paper's
+    # decision (cosim/car/road.py docstring, docs/design.md): the shipped road is the paper's
     # Sec. II.B setup, two eq. (10) tracks, rear = front delayed
     import inspect
 
-    from cosim.build import DEFAULT_ROAD
-    from cosim.sweep.spec import DEFAULTS
+    from cosim.build.python_fmus import DEFAULT_ROAD
+    from cosim.runs.spec import DEFAULTS
     assert ROAD_MODES == ("delayed", "independent", "coherent")
     assert inspect.signature(generate_road).parameters["mode"].default == "delayed"
     assert generate_road(duration=0.1).mode == "delayed"
@@ -368,8 +368,10 @@ def test_default_road_mode_is_the_papers_delayed():
 def test_cli_and_sweep_take_the_coherent_mode():
     import argparse
 
-    from cosim import compare, run_cmd
-    from cosim.sweep.spec import normalise_spec
+    from cosim.studies import compare
+
+    from cosim.cli import run as run_cmd
+    from cosim.runs.spec import normalise_spec
     parser = argparse.ArgumentParser()
     sub = parser.add_subparsers()
     run_cmd.add_parser(sub)

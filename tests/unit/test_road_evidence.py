@@ -1,7 +1,7 @@
-"""compare --evidence's roll table by road mode (cosim.compare.road_evidence_table), on
+"""compare --evidence's roll table by road mode (cosim.studies.compare.road_evidence_table), on
 hand-made results whose numbers are worked out by hand."""
-from cosim.compare import CompareResult, evidence_table, evidence_variants, road_evidence_table
-from cosim.metrics import METRIC_NAMES
+from cosim.studies.compare import CompareResult, evidence_table, evidence_variants, road_evidence_table
+from cosim.car.metrics import METRIC_NAMES
 
 
 def _result(mode, roll, parameters=None):

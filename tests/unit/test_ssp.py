@@ -1,4 +1,4 @@
-"""The system as data (cosim.ssp), its SSP files, and every error path of cosim.system.
+"""The system as data (cosim.car.system), its SSP files, and every error path of cosim.engine.system.
 
 Faulty systems are made by writing the good SSP with `write_system_ssp` and editing the
 text of its SSD (or of an .ssv) to inject one fault each.
@@ -11,11 +11,11 @@ from pathlib import Path
 
 import pytest
 
-from cosim import ssp
-from cosim.ssp import (CONTROLLER_SIGNALS, DEFAULT_SCENARIO, FLAT_ROAD_SSD, SCENARIOS,
+from cosim.car import system as ssp
+from cosim.car.system import (CONTROLLER_SIGNALS, DEFAULT_SCENARIO, FLAT_ROAD_SSD, SCENARIOS,
                        STRATEGIES, SYSTEM_COMPONENTS, SYSTEM_CONNECTIONS, SYSTEM_INPUTS,
                        build_system_ssp, write_system_ssp)
-from cosim.system import (Component, Connection, Problem, System, SystemDescriptionError,
+from cosim.engine.system import (Component, Connection, Problem, System, SystemDescriptionError,
                           check_system, open_system, parameter_set)
 
 pytestmark = pytest.mark.fmu
@@ -453,7 +453,7 @@ def test_an_input_connected_twice_is_named(system_dir):
 
 def test_an_unconnected_input_is_no_problem_and_is_listed_with_its_start(system_dir):
     # FMI 2.0 and SSP 1.0 let an input keep its start value
-    from cosim.connections import unconnected_inputs
+    from cosim.engine.connections import unconnected_inputs
     from fmpy import read_model_description
     edit(system_dir, connection("controller", "I_cmd_RL", "damper_RL", "I_cmd"), "")
     assert problems_of(system_dir) == []

@@ -1,4 +1,4 @@
-"""cosim.sweep without FMUs: names, values, grid and random expansion (CLI and TOML), run
+"""cosim.studies.sweep without FMUs: names, values, grid and random expansion (CLI and TOML), run
 keys, the cache, the results table and the alpha study's statistics."""
 import argparse
 import csv
@@ -8,11 +8,11 @@ import os
 import numpy as np
 import pytest
 
-from cosim import sweep
-from cosim.metrics import METRICS
-from cosim.sweep import cli as sweep_cli
-from cosim.sweep.output import table_row
-from cosim.sweep import (Cache, Dimension, alpha_study, canonical, expand, fmu_parameters,
+from cosim.studies import sweep
+from cosim.car.metrics import METRICS
+from cosim.cli import sweep as sweep_cli
+from cosim.studies.sweep.output import table_row
+from cosim.studies.sweep import (Cache, Dimension, alpha_study, canonical, expand, fmu_parameters,
                          load_config, normalise_spec, parse_seeds, parse_values, run_key)
 
 
@@ -161,7 +161,7 @@ mass = 1500.0
 
 def _args(argv):
     parser = argparse.ArgumentParser(prog="mr-cosim")
-    sweep.add_parser(parser.add_subparsers(dest="command"))
+    sweep_cli.add_parser(parser.add_subparsers(dest="command"))
     return parser.parse_args(["sweep"] + argv)
 
 
@@ -213,7 +213,7 @@ def test_table_columns(tmp_path):
     assert columns[:5] == ["key", "status", "error", "wall_time_s", "worker"]
     assert columns[5:13] == list(sweep.RUN_FIELDS)
     assert columns[13] == "controller.alpha"
-    from cosim.comfort import HEADLINE  # the ISO 2631-1 figures after the paper's metrics
+    from cosim.car.comfort import HEADLINE  # the ISO 2631-1 figures after the paper's metrics
     assert columns[14:] == [m.name for m in METRICS] + list(HEADLINE)
     rows = [table_row({"key": "k1", "status": "ok", "error": None, "wall_time_s": 1.5,
                         "worker": "w", "params": runs[0],

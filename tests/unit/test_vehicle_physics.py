@@ -148,7 +148,7 @@ def test_stationary_response_on_class_d_road_is_the_papers_passive_magnitude():
     # covariance analysis of the passive car on ISO class D at 40 km/h against the paper's
     # passive RMS values (Sec. V.A): 1.0059 m/s^2, 0.7099 rad/s^2, 1.6228 rad/s^2.
     # The paper's 20 s realisation and its unstated road details leave a few percent.
-    from cosim.damper_identification import stationary_covariance
+    from cosim.studies.damper_identification import stationary_covariance
     rms = stationary_covariance(P)
     assert rms["a_g"] == pytest.approx(1.0059, rel=0.05)
     assert rms["alpha_theta"] == pytest.approx(0.7099, rel=0.05)
@@ -157,8 +157,8 @@ def test_stationary_response_on_class_d_road_is_the_papers_passive_magnitude():
 
 def test_covariance_analysis_agrees_with_a_time_domain_run():
     # two code paths: Lyapunov equation vs. stepping the ZOH plant on a generated road
-    from cosim.damper_identification import stationary_covariance
-    from cosim.road import generate_road
+    from cosim.studies.damper_identification import stationary_covariance
+    from cosim.car.road import generate_road
     road = generate_road("D", 40.0, duration=300.0, dt=0.002, seed=3, mode="independent")
     m = PlantModel(P)
     out = np.empty((len(road.time), len(physics.OUTPUT_NAMES)))

@@ -1,7 +1,7 @@
 /* road_playback.c: the road playback of mr-suspension-cosim in C, the native twin of
  * src/road_fmu/road_playback.py and src/road_fmu/table.py. Same look-up, same numbers.
  *
- * The FMU carries the profile as resources/road.csv (the format cosim.road.RoadProfile
+ * The FMU carries the profile as resources/road.csv (the format cosim.car.road.RoadProfile
  * writes: "# key: value" lines, the header time,road_FL,road_FR,road_RL,road_RR in any
  * order of the tracks, one row per sample). The outputs road_FL .. road_RR [m] are the
  * profile at the current communication point: after fmi2DoStep(t, h) at t + h, after

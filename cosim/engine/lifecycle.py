@@ -1,0 +1,361 @@
+"""How work starts and stops: signals, temporary folders, output folders, named OS errors.
+
+Signals between steps, never inside an FMU call
+-----------------------------------------------
+Python runs a signal handler between bytecodes of the main thread, and that includes the
+bytecodes a Python FMU (pythonfmu) runs inside an ``fmi2DoStep`` called from the master:
+Python's default SIGINT handler then raises KeyboardInterrupt inside the FMU, which
+pythonfmu turns into ``fmi2Fatal`` (and sometimes a crash of the host). So while work runs
+(`deferred_signals`), SIGINT and SIGTERM only note that they came; the work looks at
+`pending_signal` where it can stop cleanly (between blocks of steps, between runs, between
+checks) and raises `Interrupted`, a KeyboardInterrupt, after it has written what it had
+computed and freed every FMU. The CLI exits with 128 + the signal's number (130, 143).
+
+Temporary folders that outlive a kill -9
+----------------------------------------
+`temporary_directory` names its folders ``mrsc_<kind>_<pid>_<random>`` in the system's
+temporary folder and removes them when the work ends (also on an exception or a signal).
+A process killed with SIGKILL cannot remove its own: the next time the package starts work
+(`remove_stale_folders`), it removes the ``mrsc_*`` folders whose process no longer lives.
+A folder whose process lives is never touched (a reused pid only delays its removal).
+
+An output folder belongs to one run at a time
+---------------------------------------------
+`OutputFolder` takes an exclusive lock (``flock``, released by the operating system when the
+process ends, however it ends) on ``<folder>/.mr-cosim.lock``, which names the holder; a
+second run into the same folder is refused with that name. Every command that writes a
+folder takes it (run, compare, sweep, inverse; export-system on the folder of its FMU). The
+lock file is opened without following a link: a symbolic link, a hard link or anything but
+a regular file in its place is refused (`OutputFolderRefused`, a `UsageError`: exit 2).
+"""
+from __future__ import annotations
+
+import contextlib
+import errno
+import json
+import os
+import re
+import shutil
+import signal
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+from typing import Iterator, Optional
+
+from cosim.errors import MrCosimError, UsageError
+
+__all__ = ["Interrupted", "deferred_signals", "note_signal", "pending_signal", "check_signals",
+           "exit_code", "temporary_directory", "make_temporary_directory", "remove_stale_folders", "OutputFolder",
+           "OutputFolderBusy", "OutputFolderRefused", "write_whole", "os_error_message", "PREFIX"]
+
+#: Every temporary folder of the package starts with this.
+PREFIX = "mrsc_"
+_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+_state = {"depth": 0, "pending": None, "previous": {}}
+_lock = threading.Lock()
+
+
+class Interrupted(KeyboardInterrupt):
+    """Work stopped by SIGINT or SIGTERM at a point where it could stop cleanly.
+
+    ``signal``: the signal's number; ``time``: the simulated time reached [s] (None where it
+    does not apply); ``result``: what was computed up to there (a ``RunResult`` for a run),
+    or None.
+    """
+
+    def __init__(self, signum: int, where: str = "", time: Optional[float] = None):
+        self.signal = int(signum)
+        self.time = time
+        self.result = None
+        name = signal.Signals(signum).name
+        super().__init__(f"interrupted by {name}" + (f" {where}" if where else ""))
+
+    @property
+    def signal_name(self) -> str:
+        return signal.Signals(self.signal).name
+
+
+def _note(signum, _frame):
+    if _state["pending"] is None:
+        _state["pending"] = signum
+
+
+@contextlib.contextmanager
+def deferred_signals() -> Iterator[None]:
+    """While the block runs, SIGINT and SIGTERM are noted, not acted on (see the module
+    docstring). Re-entrant; a no-op outside the main thread. The work looks at a signal
+    inside the block (`check_signals`, `pending_signal`); when the outermost block ends the
+    note is cleared, so that it cannot stop later, unrelated work."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    with _lock:
+        outer = _state["depth"] == 0
+        if outer:
+            _state["pending"] = None
+            _state["previous"] = {s: signal.signal(s, _note) for s in _SIGNALS}
+        _state["depth"] += 1
+    try:
+        yield
+    finally:
+        with _lock:
+            _state["depth"] -= 1
+            if _state["depth"] == 0:
+                for s, handler in _state["previous"].items():
+                    signal.signal(s, handler)
+                _state["previous"] = {}
+                _state["pending"] = None  # looked at inside the block, or not at all
+
+
+def note_signal(signum: int) -> None:
+    """Note ``signum`` as if it had come inside the block: a signal that came before it,
+    recorded by the caller's own handler (``cosim.cli.main``: while the modules were imported),
+    handed over without a gap. Ignored outside a block (nothing would look at it)."""
+    if _state["depth"] and _state["pending"] is None:
+        _state["pending"] = int(signum)
+
+
+def pending_signal() -> Optional[int]:
+    """The signal that came while signals were deferred, or None."""
+    return _state["pending"]
+
+
+def check_signals(where: str = "", time: Optional[float] = None) -> None:
+    """Raise `Interrupted` if a signal came (call it where the work can stop cleanly)."""
+    signum = _state["pending"]
+    if signum is not None:
+        raise Interrupted(signum, where, time)
+
+
+def exit_code(exc: Interrupted) -> int:
+    """The shell's convention: 128 + the signal's number (130 for SIGINT, 143 for SIGTERM)."""
+    return 128 + exc.signal
+
+
+# ----------------------------------------------------------------------------- temp folders
+
+_STALE_NAME = re.compile(rf"^{PREFIX}[a-z_]+?_(\d+)_")
+_swept: dict = {}  # the folders swept of stale leftovers by this process
+
+
+def _alive(pid: int) -> bool:
+    if pid == os.getpid():
+        return True
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # it lives, as another user
+        return True
+    except OSError:
+        return True  # cannot tell: leave it
+    return True
+
+
+def remove_stale_folders(root: Optional[Path] = None) -> list:
+    """Remove the ``mrsc_<kind>_<pid>_*`` folders under ``root`` (default: the system's
+    temporary folder) whose process no longer lives; returns what was removed."""
+    if os.name != "posix":
+        return []
+    root = Path(root or tempfile.gettempdir())
+    removed = []
+    try:
+        entries = list(root.iterdir())
+    except OSError:
+        return removed
+    for entry in entries:
+        match = _STALE_NAME.match(entry.name)
+        if match is None or not entry.is_dir() or entry.is_symlink():
+            continue
+        if _alive(int(match.group(1))):
+            continue
+        shutil.rmtree(entry, ignore_errors=True)
+        if not entry.exists():
+            removed.append(entry)
+    return removed
+
+
+def make_temporary_directory(kind: str, dir=None) -> Path:
+    """A new folder ``mrsc_<kind>_<pid>_<random>`` (in ``dir``, default the system's
+    temporary folder) that the caller removes; the first call of a process first removes
+    the stale folders of dead processes there."""
+    if not re.fullmatch(r"[a-z][a-z_]*", kind):
+        raise ValueError(f"kind must be lower-case letters and '_' but was {kind!r}")
+    key = str(dir or "")
+    if key not in _swept:
+        _swept[key] = True
+        remove_stale_folders(dir)
+    return Path(tempfile.mkdtemp(prefix=f"{PREFIX}{kind}_{os.getpid()}_", dir=dir))
+
+
+@contextlib.contextmanager
+def temporary_directory(kind: str, dir=None) -> Iterator[Path]:
+    """`make_temporary_directory`, removed when the block ends (an exception or a signal
+    included)."""
+    path = make_temporary_directory(kind, dir)
+    try:
+        yield path
+    finally:
+        shutil.rmtree(path, ignore_errors=True)
+
+
+# ----------------------------------------------------------------------------- output folders
+
+class OutputFolderBusy(MrCosimError, RuntimeError):
+    """Another process holds the output folder."""
+
+
+class OutputFolderRefused(UsageError):
+    """The output folder cannot be used as it is (its lock file is a link, a folder...)."""
+
+
+def write_whole(path, text: str) -> Path:
+    """Write ``text`` to ``path`` whole or not at all: a temporary file in the same folder,
+    then a rename; on an error (a full disk) the temporary file is removed and the error
+    raised, and ``path`` is as it was."""
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        mask = os.umask(0)
+        os.umask(mask)
+        os.chmod(tmp, 0o666 & ~mask)  # as open() would make it, not mkstemp's 0600
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            f.write(text)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
+    return path
+
+
+def os_error_message(exc: OSError, what: str = "", hint: str = "") -> str:
+    """One line for an operating-system error: what failed, the path, and what to do."""
+    path = exc.filename or ""
+    reason = exc.strerror or str(exc)
+    advice = hint
+    if not advice:
+        advice = {
+            errno.ENOSPC: "free disk space or choose another folder",
+            errno.EFBIG: "the file is larger than this process may write (ulimit -f); "
+                         "record less (--output-interval, --record) or raise the limit",
+            errno.EDQUOT: "the disk quota is used up; free space or choose another folder",
+            errno.EACCES: "choose a folder you may write to",
+            errno.EPERM: "choose a folder you may write to",
+            errno.EROFS: "the file system is read-only; choose another folder",
+            errno.ENOTDIR: "a file is in the way of that folder; choose another path",
+            errno.EEXIST: "a file of that name is in the way; choose another path",
+            errno.EISDIR: "that is a folder; give a file name",
+            errno.ENOENT: "check the path",
+        }.get(exc.errno, "")
+    text = f"{what + ': ' if what else ''}{reason}" + (f": {path}" if path else "")
+    return text + (f" ({advice})" if advice else "")
+
+
+class OutputFolder:
+    """An output folder held by this process for the time of a ``with`` block.
+
+    Creates the folder (a named `OSError` if it cannot: a file in the way, no permission),
+    checks that it is writable, and takes the lock; `OutputFolderBusy` names the holder if
+    another process has it. Re-entrant within one process (a sweep's runs inside it).
+    """
+
+    LOCK = ".mr-cosim.lock"
+    _held: dict = {}
+
+    def __init__(self, path, command: str = ""):
+        self.path = Path(path)
+        self.command = command or " ".join(["mr-cosim", *sys.argv[1:2]]) or "mr-cosim"
+        self._fh = None
+
+    def __enter__(self) -> Path:
+        key = str(self.path.resolve()) if self.path.exists() else str(self.path.absolute())
+        if key in self._held:
+            self._held[key] += 1
+            self._key = key
+            return self.path
+        if self.path.exists() and not self.path.is_dir():
+            raise NotADirectoryError(errno.ENOTDIR, "the output folder is a file",
+                                     str(self.path))
+        self.path.mkdir(parents=True, exist_ok=True)
+        if not os.access(self.path, os.W_OK | os.X_OK):
+            raise PermissionError(errno.EACCES, "the output folder is not writable",
+                                  str(self.path))
+        fh = self._open_lock(self.path / self.LOCK)
+        try:
+            import fcntl
+        except ImportError:  # pragma: no cover - Windows: no lock, as before
+            fcntl = None
+        if fcntl is not None:
+            try:
+                fcntl.flock(fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError:
+                fh.seek(0)
+                holder = fh.read().strip()
+                fh.close()
+                try:
+                    info = json.loads(holder)
+                    who = f"{info.get('command', 'mr-cosim')} (pid {info.get('pid')}, since " \
+                          f"{info.get('started')})"
+                except ValueError:
+                    who = "another mr-cosim process"
+                raise OutputFolderBusy(f"the output folder {self.path} is in use by {who}; "
+                                       "wait for it to end or choose another folder") from None
+        fh.seek(0)
+        fh.truncate()
+        fh.write(json.dumps({"pid": os.getpid(), "command": self.command,
+                             "started": time.strftime("%Y-%m-%dT%H:%M:%S")}) + "\n")
+        fh.flush()
+        self._fh = fh
+        self._key = key
+        self._held[key] = 1
+        return self.path
+
+    def _open_lock(self, lock: Path):
+        """The lock file, opened without following a link (``O_NOFOLLOW``): a symbolic link
+        or anything but a regular file of one link in its place is refused, named (a lock
+        that followed it would empty what it points to)."""
+        flags = os.O_RDWR | os.O_CREAT | getattr(os, "O_NOFOLLOW", 0) | \
+            getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_CLOEXEC", 0)
+        what = None
+        try:
+            fd = os.open(lock, flags, 0o644)
+        except OSError as exc:
+            if exc.errno not in (errno.ELOOP, errno.EISDIR, errno.ENXIO, errno.EMLINK):
+                raise
+            fd = None
+            what = "a symbolic link" if lock.is_symlink() else \
+                "a folder" if lock.is_dir() else "not a regular file"
+        if fd is not None:
+            import stat
+            info = os.fstat(fd)
+            if not stat.S_ISREG(info.st_mode):
+                what = "not a regular file"
+            elif info.st_nlink != 1:
+                what = f"a regular file with {info.st_nlink} hard links"
+            if what is not None:
+                os.close(fd)
+        if what is not None:
+            target = f" (to {os.readlink(lock)})" if lock.is_symlink() else ""
+            raise OutputFolderRefused(
+                f"the lock file {lock} of the output folder {self.path} is {what}{target}; "
+                f"mr-cosim writes its own regular file there: remove {lock.name} or choose "
+                "another folder")
+        if hasattr(os, "set_blocking"):
+            os.set_blocking(fd, True)
+        return os.fdopen(fd, "r+")
+
+    def __exit__(self, *exc) -> None:
+        self._held[self._key] -= 1
+        if self._held[self._key] == 0:
+            del self._held[self._key]
+            if self._fh is not None:
+                with contextlib.suppress(OSError):
+                    self._fh.seek(0)
+                    self._fh.truncate()
+                self._fh.close()  # releases the lock; the file stays (unlinking it would let
+                # a process that opened it and one that makes it anew both hold "the" lock)
