@@ -25,6 +25,7 @@ def test_every_block_in_the_docs_has_a_maker_and_every_maker_its_one_block():
         f"without a block in the docs: {sorted(set(BLOCKS) - set(names))}")
 
 
+@pytest.mark.subprocess
 def test_the_blocks_that_run_no_fmu_are_up_to_date():
     stale = stale_blocks(ROOT, runs=False)
     assert not stale, _stale_report(stale)
@@ -41,6 +42,7 @@ def test_each_block_names_its_command_just_before_it():
                 f"'{match.group(1)}'")
 
 
+@pytest.mark.subprocess
 def test_mr_cosim_docs_says_which_block_is_stale_and_what_to_run(tmp_path):
     (tmp_path / "docs").mkdir()
     (tmp_path / "README.md").write_text("# x\n\nFrom `mr-cosim modes`:\n\n"
@@ -176,6 +178,7 @@ def _tracked(folder: str) -> list:
     return proc.stdout.split()
 
 
+@pytest.mark.subprocess
 def test_the_folder_map_lists_every_file_under_src_and_cosim():
     from fnmatch import fnmatch
     entries = _folder_map()

@@ -77,6 +77,7 @@ def test_a_coherent_road_at_an_absurd_speed_is_refused_at_once(system_ssp, tmp_p
                   f"above the limit of {2 ** 26:,}", "--speed-kmh", "--road-mode delayed")
 
 
+@pytest.mark.subprocess
 def test_the_coherent_grid_bound_is_the_memory_limit(monkeypatch):
     # the default road's grid: 20 s at 1 ms, 40 km/h: M = 2**16 >= 20002 + 20 / (a dt)
     from cosim.errors import UsageError
@@ -132,11 +133,13 @@ def test_the_sweep_limit_is_settable_and_counts_samples(monkeypatch):
 
 # ----------------------------------------------------------------------------- input files
 
+@pytest.mark.subprocess
 def test_validate_refuses_a_device(tmp_path):
     code, err = _refused("validate", "/dev/zero", tmpdir=None)
     _assert_usage(code, err, "/dev/zero cannot be read: it is a device", "regular file")
 
 
+@pytest.mark.subprocess
 def test_sweep_dry_run_refuses_a_device_as_its_system(tmp_path):
     code, err = _refused("sweep", "--system", "/dev/zero", "--dry-run", "--out", tmp_path / "o")
     _assert_usage(code, err, "--system /dev/zero cannot be read: it is a device")
@@ -198,6 +201,7 @@ def _road_csv(path: Path, rows: int, bad_row=None) -> Path:
     return path
 
 
+@pytest.mark.subprocess
 def test_a_road_csv_is_read_only_up_to_the_time_the_run_needs(tmp_path):
     from cosim.errors import UsageError
     from cosim.car.road_csv import read_road_csv
@@ -243,6 +247,7 @@ def test_ctrl_c_stops_the_reading_of_a_road_csv(system_ssp, tmp_path):
     assert "Traceback" not in err
 
 
+@pytest.mark.subprocess
 def test_a_road_csv_above_the_memory_limit_is_refused_as_it_is_read(tmp_path, monkeypatch):
     from cosim.errors import UsageError
     from cosim.car.road_csv import read_road_csv

@@ -208,6 +208,7 @@ def test_an_fmu_whose_binary_cannot_be_loaded_is_named(system_ssp, broken_binary
 
 # ----------------------------------------------------------------------------- others
 
+@pytest.mark.subprocess
 def test_inverse_refuses_c_eq_on_not_above_c_eq_off(tmp_path):
     study = tmp_path / "inverse.toml"
     study.write_text("seeds = 1\nduration = 1.0\n[grid]\nc_eq_off = [2000.0]\n"

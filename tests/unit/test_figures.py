@@ -219,6 +219,7 @@ def _png_size(path):
     return struct.unpack(">II", head[16:24])
 
 
+@pytest.mark.slow  # draws every figure of compare, sweep and damper-loops, in each format
 @pytest.mark.parametrize("fmt, magic", [("svg", b"<?xml"), ("pdf", b"%PDF"), ("png", b"\x89PNG")])
 def test_every_writer_takes_format(tmp_path, fmt, magic):
     result = _compare_result()
@@ -248,6 +249,7 @@ def test_dpi_sets_the_png_resolution(tmp_path):
     assert _png_size(p)[0] == pytest.approx(12.0 * 50, rel=0.02)  # 12 in wide at 50 dpi
 
 
+@pytest.mark.slow  # draws every figure of compare, sweep and damper-loops
 def test_old_call_signatures_still_work(tmp_path):
     # the callers' forms: compare.write_report, sweep.run_sweep, sweep.write_alpha_report,
     # cli damper-loops
@@ -268,6 +270,7 @@ def test_bad_format_and_dpi_are_refused(tmp_path):
         figures.save(figures.new_figure(2, 2), tmp_path / "x", dpi=0)
 
 
+@pytest.mark.slow  # draws every figure of compare, sweep and damper-loops
 def test_drawing_leaves_pyplot_alone(tmp_path, monkeypatch):
     import matplotlib.pyplot as plt
 
