@@ -111,7 +111,8 @@ class Sources:
 
     def _compare(self):
         def compute():
-            from cosim.studies.compare import compare, write_report
+            from cosim.studies.compare import compare
+            from cosim.studies.compare_report import write_report
             result = compare(self.system(), seeds=5)
             with tempfile.TemporaryDirectory(prefix="mrsc_docs_") as tmp:
                 report = write_report(result, Path(tmp), command="mr-cosim compare --seeds 5")
@@ -159,8 +160,8 @@ class Sources:
 
 
 def _compare_module():
-    from cosim.studies import compare
-    return compare
+    from cosim.studies import compare_report
+    return compare_report
 
 
 #: The command of the inverse study whose committed JSON its blocks are made from.
@@ -168,8 +169,8 @@ INVERSE_COMMAND = "mr-cosim inverse docs/inverse_study.toml"
 
 
 def _inverse_module():
-    from cosim.studies import inverse
-    return inverse
+    from cosim.studies import inverse_report
+    return inverse_report
 
 
 def _fence(text: str, lang: str = "text") -> str:
@@ -278,7 +279,8 @@ def _observer_response(_sources) -> str:
 
 
 def _identify_damper(_sources) -> str:
-    return _fence(_command_output(["identify-damper"]))
+    from cosim.studies.damper_identification import identification, identification_text
+    return _fence(identification_text(identification()))
 
 
 def _severities(_sources) -> str:
@@ -325,7 +327,8 @@ def _limits(_sources) -> str:
 
 def glance(doc: dict) -> str:
     """The README's results at a glance, from ``mr-cosim compare``'s compare.json."""
-    from cosim.studies.compare import PAPER, _fmt
+    from cosim.studies.compare import PAPER
+    from cosim.studies.compare_report import mean_std_text as _fmt
     c3 = ("passive", "skyhook", "combined")
     ctl, red = doc["controllers"], doc["reductions_vs_passive_percent"]
     band, m = doc["band_limited"], "body_acc_rms"

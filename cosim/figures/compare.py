@@ -222,6 +222,6 @@ def write_figures(result, out_dir: Path, format: str = "png", dpi: float = figur
         fig = time_history_figure(result, signals, labels, title, zoom=zoom, dpi=dpi)
         paths[name] = figures.save(fig, out_dir / name, fmt, dpi)
     paths["fig9_psd"] = figures.save(psd_figure(result), out_dir / "fig9_psd", fmt, dpi)
-    from cosim.studies.damper_loops import write_loops
+    from cosim.figures.damper_loops import write_loops
     paths["fig3_damper_loops"] = write_loops(out_dir, format=fmt, dpi=dpi)["figure"]
     return paths

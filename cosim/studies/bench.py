@@ -23,6 +23,8 @@ Every figure is measured when the command runs; nothing is stored. The full syst
 Targets for the native car: at least 300 x real time at 1 ms and at least 10 x
 libcosimpy on the same FMUs. The report prints the figures against them; no test asserts
 a speed.
+
+The command ``mr-cosim bench`` is `cosim.cli.bench`.
 """
 from __future__ import annotations
 
@@ -145,14 +147,24 @@ def peak_memory(system, duration: float = 3600.0, step: float = 0.005) -> dict:
     return out
 
 
+#: The command whose whole-process peak memory `cli_peak_memory` measures: the console
+#: script of this distribution (``[project.scripts]``), found by its name, so that the
+#: bench measures the installed command without importing the command line's modules.
+CLI_SCRIPT = "mr-cosim"
+
 _CLI_MEMORY_CHILD = _PEAK_RSS + """
 import json, resource, sys, tempfile, time
-from cosim.cli.main import main
-system, duration, step = sys.argv[1], sys.argv[2], sys.argv[3]
+from importlib.metadata import entry_points
+script, system, duration, step = sys.argv[1], sys.argv[2], sys.argv[3], sys.argv[4]
+found = entry_points(group="console_scripts", name=script)
+if not found:
+    sys.exit(f"the console script {script} is not installed (pip install -e .)")
+console = next(iter(found)).load()
 with tempfile.TemporaryDirectory() as out:
+    sys.argv = [script, "run", "--system", system, "--duration", duration, "--step", step,
+                "--out", out]
     started = time.perf_counter()
-    code = main(["run", "--system", system, "--duration", duration, "--step", step,
-                 "--out", out])
+    code = console()
     wall = time.perf_counter() - started
 print(json.dumps({"peak_rss_mb": peak_rss_mb(),
                   "exit_code": code, "wall_s": wall}))
@@ -182,7 +194,7 @@ def _child_json(code: str, *args, timeout: float = 7200) -> dict:
 def cli_peak_memory(system, duration: float = 3600.0, step: float = 0.005) -> dict:
     """Whole-process peak memory of ``mr-cosim run`` (road, run with recording to CSV,
     summary and the figure) over ``duration`` s at ``step``."""
-    out = _child_json(_CLI_MEMORY_CHILD, system, duration, step)
+    out = _child_json(_CLI_MEMORY_CHILD, CLI_SCRIPT, system, duration, step)
     out.update({"duration_s": duration, "step_s": step})
     return out
 
@@ -442,51 +454,6 @@ def _native_table(f: dict) -> list:
                   f"{f['native_throughput_runs_per_min_2_workers']:.0f} on 2 "
                   f"({f['native_throughput_ratio_2_to_1']:.2f} x)"]
     return lines
-
-
-def add_parser(subparsers) -> None:
-    p = subparsers.add_parser("bench", help="speed and memory figures of the master",
-                              description="Measure on this machine: real-time factors and "
-                                          "time per step of the Python and native systems, "
-                                          "the overhead against other masters (libcosimpy, "
-                                          "fmpy's simulate_ssp), the peak memory of a long "
-                                          "recorded run, reading a large road CSV, and sweep "
-                                          "throughput; each beside its target. Run it on a "
-                                          "quiet machine.")
-    from cosim.car.experiment import DEFAULT_SYSTEM
-    p.add_argument("--system", default=str(DEFAULT_SYSTEM),
-                   help="SSP file (default: fmus/FullVehicle.ssp)")
-    p.add_argument("--duration", type=float, default=20.0,
-                   help="simulated time of each timed run [s] (default 20)")
-    p.add_argument("--memory-duration", type=float, default=3600.0,
-                   help="simulated time of the memory run [s] (default one hour)")
-    p.add_argument("--memory-step", type=float, default=0.005,
-                   help="communication step of the memory run [s] (default 5 ms)")
-    p.add_argument("--no-other-masters", action="store_true",
-                   help="skip libcosimpy and fmpy simulate_ssp")
-    p.add_argument("--throughput-runs", type=int, default=8,
-                   help="runs per throughput measurement (0: skip)")
-    p.add_argument("--no-native", action="store_true",
-                   help="skip the native twins (FullVehicleNative.ssp beside --system)")
-    p.add_argument("--json", action="store_true", help="print the figures as JSON")
-    p.set_defaults(func=_cmd_bench)
-
-
-def _cmd_bench(args) -> int:
-    started = time.perf_counter()
-    figures = run_bench(args.system, duration=args.duration,
-                        memory_duration=args.memory_duration, memory_step=args.memory_step,
-                        other_masters=not args.no_other_masters,
-                        throughput_runs=args.throughput_runs, native=not args.no_native,
-                        log=(lambda *_: None) if args.json else
-                        (lambda m: print(m, file=sys.stderr)))
-    figures["bench_wall_s"] = time.perf_counter() - started
-    if args.json:
-        from cosim.engine.execution import strict_json
-        print(json.dumps(strict_json(figures), allow_nan=False))
-    else:
-        print(table(figures))
-    return 0
 
 
 _OTHER_MASTER_CHILD = """

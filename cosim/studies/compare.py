@@ -5,13 +5,16 @@ controller on the same road, and reports every metric as mean and standard devia
 the seeds beside the paper's numbers, the reductions against passive, and the paired
 difference combined minus skyhook on the same road (the only meaningful comparison between
 two controllers: one 20 s realisation moves the RMS reductions by a few points).
+
+This module computes (the runs, their statistics, the evidence variants, the convergence
+study against the monolithic reference); `cosim.studies.compare_report` writes the tables
+and the report, `cosim.figures.compare` draws the figures, `cosim.cli.compare` is the
+command.
 """
 from __future__ import annotations
 
 import contextlib
-import json
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Optional
 
 import numpy as np
@@ -41,10 +44,6 @@ PAPER = {
         "susp_travel_peak": "semi-active larger than passive, at most 7 cm (Sec. V.B)",
     },
 }
-
-UNITS = {"body_acc_rms": "m/s^2", "body_acc_peak": "m/s^2", "pitch_acc_rms": "rad/s^2",
-         "pitch_acc_peak": "rad/s^2", "roll_acc_rms": "rad/s^2", "roll_acc_peak": "rad/s^2",
-         "susp_travel_peak": "m", "tyre_load_rms": "N"}
 
 #: The paper's typos and unclear points, with what this project decided.
 PAPER_ERRATA = (
@@ -249,129 +248,9 @@ def compare(system, seeds=None, duration: float = 20.0, step: float = 0.001,
     return CompareResult(seed_list, settings, runs, psd, example, band)
 
 
-# ---------------------------------------------------------------------------- the report
-def _fmt(stat: dict, digits: int = 4) -> str:
-    return f"{stat['mean']:.{digits}g} ± {stat['std']:.2g}"
-
-
-def markdown_table(result: CompareResult) -> str:
-    """The comparison table: the paper, then ours (mean ± std over seeds)."""
-    n = len(result.seeds)
-    rows = ["| metric | unit | paper passive | paper skyhook | paper combined | passive | "
-            "skyhook | combined | skyhook vs passive [%] | combined vs passive [%] | "
-            "combined − skyhook (paired) |",
-            "|---|---|---|---|---|---|---|---|---|---|---|"]
-    stats = {c: result.stats(c) for c in CONTROLLERS}
-    red = {c: result.reduction(c) for c in ("skyhook", "combined")}
-    paired = result.paired()
-    paper_red = PAPER["reductions_vs_passive_percent"]
-    for m in METRIC_NAMES:
-        paper = [PAPER[c].get(m) for c in CONTROLLERS]
-        paper_txt = [f"{v:.4g}" if v is not None else "–" for v in paper]
-        reds = []
-        for c in ("skyhook", "combined"):
-            ours = f"{red[c][m]['mean']:+.1f} ± {red[c][m]['std']:.1f}"
-            theirs = paper_red[c].get(m)
-            reds.append(ours + (f" (paper {theirs:+.1f})" if theirs is not None else ""))
-        rows.append(f"| {m} | {UNITS[m]} | " + " | ".join(paper_txt) + " | "
-                    + " | ".join(_fmt(stats[c][m]) for c in CONTROLLERS) + " | "
-                    + " | ".join(reds) + f" | {paired[m]['mean']:+.3g} ± {paired[m]['std']:.2g} |")
-    rows.append("")
-    if result.settings.get("road_inside"):
-        over = ("Ours: one run per controller on the road inside the system (a RoadPlayback "
-                "FMU plays its own recorded road: every seed is the same road, so there is no "
-                "spread over roads, ± 0)")
-    else:
-        over = (f"Ours: mean ± standard deviation over {n} road realisations (seeds "
-                f"{', '.join(map(str, result.seeds))})")
-    rows.append(over + "; reductions are positive when the controller is better than "
-                "passive, paired on the same road. The paper reports one 20 s realisation; "
-                "its reductions are printed as reductions.")
-    return "\n".join(rows)
-
-
-def comfort_table(result: CompareResult) -> str:
-    """The ISO 2631-1 table beside the paper's unweighted one: frequency-weighted RMS, VDV,
-    crest factor and MTVV (`cosim.car.comfort`), mean ± std over the seeds, the reductions
-    against passive and the paired combined − skyhook. Empty when the runs have none."""
-    from cosim.car.comfort import UNITS as COMFORT_UNITS
-    names = result.comfort_names
-    if not names:
-        return ""
-    stats = {c: result.stats(c, names) for c in CONTROLLERS}
-    red = {c: result.reduction(c, names) for c in ("skyhook", "combined")}
-    paired = result.paired(names=names)
-    rows = ["| ISO 2631-1 figure | unit | passive | skyhook | combined | skyhook vs passive [%] | "
-            "combined vs passive [%] | combined − skyhook (paired) |",
-            "|---|---|---|---|---|---|---|---|"]
-    for m in names:
-        rows.append(f"| {m} | {COMFORT_UNITS[m]} | "
-                    + " | ".join(_fmt(stats[c][m]) for c in CONTROLLERS) + " | "
-                    + " | ".join(f"{red[c][m]['mean']:+.1f} ± {red[c][m]['std']:.1f}"
-                                 for c in ("skyhook", "combined"))
-                    + f" | {paired[m]['mean']:+.3g} ± {paired[m]['std']:.2g} |")
-    rows += ["", "Wk weights the body heave at the centre of gravity, We the pitch and roll "
-             "accelerations (ISO 2631-1 Table 3 and Annex A; `cosim.car.comfort`); VDV in "
-             "m/s^1.75 (rad/s^1.75), the crest factor is the peak over the weighted RMS, "
-             "MTVV the largest 1 s running RMS. The paper gives no weighted figures."]
-    return "\n".join(rows)
-
-
-def write_report(result: CompareResult, out_dir: Path, command: str = "", evidence=None,
-                 convergence=None, format: str = "png", dpi: float = 150) -> dict:
-    """``report.md``, ``compare.json`` and the figures (``format`` "png", "svg" or "pdf",
-    at ``dpi``) into ``out_dir``; returns the paths."""
-    from cosim.figures import compare as compare_plots
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    figures = compare_plots.write_figures(result, out_dir, format=format, dpi=dpi)
-    lines = ["# The paper's evaluation, reproduced", ""]
-    if command:
-        lines += [f"Made by `{command}`.", ""]
-    s = result.settings
-    road = ("The road inside the system (a RoadPlayback FMU; every seed is the same road)"
-            if s.get("road_inside") else
-            f"ISO 8608 class {s['road_class']}, {s['speed_kmh']:g} km/h")
-    tracks = "" if s.get("road_inside") else f", rear wheels: {s['road_mode']} tracks"
-    lines += [f"{road}, {s['duration']:g} s per run, communication step "
-              f"{s['step'] * 1e3:g} ms ({s['algorithm']}){tracks}.", "",
-              markdown_table(result), ""]
-    weighted = comfort_table(result)
-    if weighted:
-        lines += ["## Ride comfort as ISO 2631-1 weighs it", "", weighted, ""]
-    band = result.band_stats()
-    lines += ["## Where the body modes are: RMS below 3 Hz", "",
-              "| metric | passive | skyhook | combined | skyhook vs passive [%] | "
-              "combined vs passive [%] |", "|---|---|---|---|---|---|"]
-    for key in BAND_NAMES.values():
-        lines.append(f"| {key} | " + " | ".join(_fmt(band[c][key]) for c in CONTROLLERS) + " | "
-                     + " | ".join(f"{band[c][key + '_reduction_percent']['mean']:+.1f} ± "
-                                  f"{band[c][key + '_reduction_percent']['std']:.1f}"
-                                  for c in ("skyhook", "combined")) + " |")
-    lines.append("")
-    if evidence:
-        lines += ["## Why our numbers differ from the paper's: one change at a time", "",
-                  evidence_table(evidence), ""]
-    if convergence:
-        lines += ["## Co-simulation against the monolithic reference", "",
-                  convergence_table(convergence), ""]
-    lines += ["## Figures", ""]
-    for key, path in figures.items():
-        lines.append(f"![{key}]({path.name})")
-    lines += ["", "## Typos and unclear points in the paper", ""]
-    lines += [f"- **{where}**: {what}." for where, what in PAPER_ERRATA]
-    report = out_dir / "report.md"
-    report.write_text("\n".join(lines) + "\n")
-    data = out_dir / "compare.json"
-    from cosim.engine.execution import strict_json
-    data.write_text(json.dumps(strict_json(result.to_json()), indent=2, allow_nan=False) + "\n")
-    return {"report": report, "json": data, **figures}
-
-
-__all__ = ["compare", "CompareResult", "PAPER", "PAPER_ERRATA", "markdown_table",
-           "write_report", "CONTROLLERS", "evidence", "evidence_table", "evidence_variants",
-           "road_evidence_table", "ROAD_EVIDENCE",
-           "convergence", "convergence_table"]
+__all__ = ["compare", "CompareResult", "PAPER", "PAPER_ERRATA", "CONTROLLERS", "BAND_NAMES",
+           "evidence", "evidence_variants", "convergence", "CONVERGENCE_STEPS",
+           "CONVERGENCE_SIGNALS", "RMS_NAMES"]
 
 
 # ------------------------------------------------------------------------------ evidence
@@ -416,70 +295,12 @@ def evidence(system, seeds=3, duration: float = 20.0, step: float = 0.001, progr
     return out
 
 
-def evidence_table(results) -> str:
-    rows = ["| variant | passive body_acc_rms | skyhook | combined | skyhook vs passive [%] | "
-            "combined vs passive [%] | combined − skyhook (paired) | body 0-3 Hz: combined vs "
-            "passive [%] |", "|---|---|---|---|---|---|---|---|"]
-    for label, r in results:
-        st = {c: r.stats(c)["body_acc_rms"] for c in CONTROLLERS}
-        red = {c: r.reduction(c)["body_acc_rms"] for c in ("skyhook", "combined")}
-        paired = r.paired()["body_acc_rms"]
-        band = r.band_stats()["combined"]["body_acc_rms_0_3hz_reduction_percent"]
-        rows.append(f"| {label} | " + " | ".join(_fmt(st[c]) for c in CONTROLLERS) + " | "
-                    + " | ".join(f"{red[c]['mean']:+.1f} ± {red[c]['std']:.1f}"
-                                 for c in ("skyhook", "combined"))
-                    + f" | {paired['mean']:+.3g} ± {paired['std']:.2g} | "
-                    f"{band['mean']:+.1f} ± {band['std']:.1f} |")
-    seeds = results[0][1].seeds if results else ()
-    rows += ["", f"body_acc_rms [m/s^2], mean ± std over seeds {', '.join(map(str, seeds))}; "
-             f"each variant changes one thing against the first row."]
-    roads = road_evidence_table(results)
-    return "\n".join(rows + (["", roads] if roads else []))
-
-
-#: The road modes of `road_evidence_table`, in its order, and what each means.
-ROAD_EVIDENCE = (("independent", "four independent tracks"),
-                 ("delayed", "left, right independent; rear = front delayed (as shipped)"),
-                 ("coherent", "left, right coherent (isotropic road); rear = front delayed"))
-
-
-def road_evidence_table(results) -> str:
-    """The roll results of the evidence variants that change only the road mode (no
-    parameter overrides), one row per mode of `ROAD_EVIDENCE` present; "" if none is."""
-    by_mode = {}
-    for _label, r in results:
-        if not r.settings.get("parameters"):
-            by_mode.setdefault(r.settings["road_mode"], r)
-    present = [(m, what) for m, what in ROAD_EVIDENCE if m in by_mode]
-    if not present:
-        return ""
-    rows = ["| road | passive roll_acc_rms | skyhook | combined | skyhook vs passive [%] | "
-            "combined vs passive [%] | combined − skyhook (paired) | roll 0-3 Hz: combined vs "
-            "passive [%] |", "|---|---|---|---|---|---|---|---|"]
-    for mode, what in present:
-        r = by_mode[mode]
-        st = {c: r.stats(c)["roll_acc_rms"] for c in CONTROLLERS}
-        red = {c: r.reduction(c)["roll_acc_rms"] for c in ("skyhook", "combined")}
-        paired = r.paired()["roll_acc_rms"]
-        band = r.band_stats()["combined"]["roll_acc_rms_0_3hz_reduction_percent"]
-        rows.append(f"| {mode}: {what} | " + " | ".join(_fmt(st[c]) for c in CONTROLLERS)
-                    + " | " + " | ".join(f"{red[c]['mean']:+.1f} ± {red[c]['std']:.1f}"
-                                         for c in ("skyhook", "combined"))
-                    + f" | {paired['mean']:+.3g} ± {paired['std']:.2g} | "
-                    f"{band['mean']:+.1f} ± {band['std']:.1f} |")
-    seeds = by_mode[present[0][0]].seeds
-    rows += ["", f"roll_acc_rms [rad/s^2] of the variants above that change only the road, "
-             f"mean ± std over seeds {', '.join(map(str, seeds))}; the same seed gives the "
-             f"same front tracks in the delayed and independent modes, not in the "
-             f"coherent one."]
-    return "\n".join(rows)
-
-
 # --------------------------------------------------------------------------- convergence
 CONVERGENCE_STEPS = (0.0005, 0.001, 0.002, 0.005)
 CONVERGENCE_SIGNALS = ("vehicle.a_g", "vehicle.alpha_theta", "vehicle.alpha_phi")
-_RMS_NAMES = {"vehicle.a_g": "body_acc_rms", "vehicle.alpha_theta": "pitch_acc_rms",
-              "vehicle.alpha_phi": "roll_acc_rms"}
+#: The RMS metric of each signal of the convergence study.
+RMS_NAMES = {"vehicle.a_g": "body_acc_rms", "vehicle.alpha_theta": "pitch_acc_rms",
+             "vehicle.alpha_phi": "roll_acc_rms"}
 
 
 def convergence(system, steps=CONVERGENCE_STEPS, duration: float = 5.0, seed: int = 1,
@@ -503,7 +324,7 @@ def convergence(system, steps=CONVERGENCE_STEPS, duration: float = 5.0, seed: in
                              record=CONVERGENCE_SIGNALS, system=system)
     ref_t = ref.time
     out = {"scenario": scenario, "duration": duration, "seed": seed, "algorithm": algorithm,
-           "reference": {_RMS_NAMES[s]: ref.metrics[_RMS_NAMES[s]] for s in CONVERGENCE_SIGNALS},
+           "reference": {RMS_NAMES[s]: ref.metrics[RMS_NAMES[s]] for s in CONVERGENCE_SIGNALS},
            "reference_wall_time_s": ref.wall_time_s, "steps": []}
     for h in steps:
         res = run(system, scenario=scenario, road=road, duration=duration, step=h,
@@ -515,120 +336,10 @@ def convergence(system, steps=CONVERGENCE_STEPS, duration: float = 5.0, seed: in
         i_ref = np.rint(common / (ref_t[1] - ref_t[0])).astype(int)
         row = {"step": h, "wall_time_s": res.wall_time_s}
         for s in CONVERGENCE_SIGNALS:
-            name = _RMS_NAMES[s]
+            name = RMS_NAMES[s]
             row[f"{name}_rel_error"] = res.metrics[name] / ref.metrics[name] - 1.0
             diff = data[s][i_co] - ref.series[s][i_ref]
             row[f"{name}_series_rel_error"] = float(
                 np.sqrt(np.mean(diff ** 2)) / np.sqrt(np.mean(ref.series[s][i_ref] ** 2)))
         out["steps"].append(row)
     return out
-
-
-def convergence_table(conv: dict) -> str:
-    rows = [f"{conv['scenario']}, {conv['duration']:g} s, seed {conv['seed']}, "
-            f"{conv['algorithm']}; reference: scipy solve_ivp of the coupled system, no FMI "
-            f"(`cosim.car.reference`).", "",
-            "| step [ms] | body_acc_rms error [%] | pitch_acc_rms error [%] | roll_acc_rms "
-            "error [%] | a_g series error [%] | alpha_theta series error [%] | alpha_phi "
-            "series error [%] |", "|---|---|---|---|---|---|---|"]
-    for r in conv["steps"]:
-        rows.append(f"| {r['step'] * 1e3:g} | " + " | ".join(
-            f"{100 * r[f'{n}_rel_error']:+.2f}" for n in _RMS_NAMES.values()) + " | "
-            + " | ".join(f"{100 * r[f'{n}_series_rel_error']:.1f}" for n in _RMS_NAMES.values())
-            + " |")
-    rows += ["", "Series error: RMS of (co-simulation − reference) over the RMS of the "
-             "reference, at the instants both have."]
-    return "\n".join(rows)
-
-
-# ----------------------------------------------------------------------------- the command
-
-def add_parser(sub) -> None:
-    """``mr-cosim compare``."""
-    from cosim.cli.common import DEFAULT_SYSTEM, Given
-    p = sub.add_parser("compare", help="the paper's evaluation: passive, skyhook and combined "
-                                       "on the same roads, beside the paper's numbers",
-                       description="Run passive, skyhook and combined on the same ISO 8608 "
-                                   "roads (one per seed) and write the report beside the "
-                                   "paper's numbers: statistics over the seeds, the paper's "
-                                   "figures redrawn, report.md and compare.json.")
-    p.add_argument("--system", default=str(DEFAULT_SYSTEM),
-                   help="SSP file (default: fmus/FullVehicle.ssp)")
-    p.add_argument("--seeds", type=int, default=None,
-                   help="road realisations (default 5; a system with its road inside, a "
-                        "RoadPlayback FMU, has one road: 1)")
-    p.add_argument("--duration", type=float, default=20.0, help="per run [s] (default 20)")
-    p.add_argument("--step", type=float, default=0.001, help="communication step [s]")
-    p.add_argument("--road-class", default="D", action=Given,
-                   help="ISO 8608 class A..H (default: D)")
-    p.add_argument("--speed-kmh", type=float, default=40.0, action=Given,
-                   help="vehicle speed (default: 40)")
-    p.add_argument("--road-mode", default="delayed", action=Given,
-                   choices=("delayed", "independent", "coherent"),
-                   help="rear wheels on the front tracks delayed (default), or four "
-                        "independent tracks, or left and right coherent as an isotropic "
-                        "road, the rear wheels on them delayed")
-    p.add_argument("--out", default="results/compare", help="report folder "
-                                                           "(default results/compare)")
-    p.add_argument("--json", action="store_true", help="print the comparison as JSON")
-    p.add_argument("--evidence", action="store_true",
-                   help="also run the variants that explain the differences from the paper")
-    p.add_argument("--evidence-seeds", type=int, default=3,
-                   help="road seeds of each evidence variant (default 3)")
-    p.add_argument("--convergence", action="store_true",
-                   help="also show the co-simulation error against the communication step "
-                        "(monolithic reference)")
-    p.add_argument("--convergence-duration", type=float, default=5.0,
-                   help="simulated time of each convergence run [s] (default 5)")
-    from cosim.figures.style import add_figure_options
-    add_figure_options(p)
-    p.set_defaults(func=_cmd_compare)
-
-
-def _cmd_compare(args) -> int:
-    import json
-    import sys
-
-    from cosim.cli.common import system_path
-    from cosim.figures.style import check_dpi
-    check_dpi(args.dpi)
-    out = Path(args.out)
-    command = "mr-cosim " + " ".join(sys.argv[1:]) if sys.argv[1:2] == ["compare"] else \
-        f"mr-cosim compare --seeds {args.seeds} --duration {args.duration:g} --out {args.out}"
-    from cosim.engine.lifecycle import OutputFolder
-    from cosim.runs.cache import CACHE_DIR
-    given = getattr(args, "given", None) or ()  # a road option given (Given), or None
-
-    def road(name):
-        return getattr(args, name) if name in given else None
-    with OutputFolder(out, command="mr-cosim compare"):  # from the first run to the report
-        try:
-            result = compare(system_path(args.system), seeds=args.seeds,
-                             duration=args.duration, step=args.step,
-                             road_class=road("road_class"), speed_kmh=road("speed_kmh"),
-                             road_mode=road("road_mode"), out_dir=out)
-        except KeyboardInterrupt:  # cosim.cli.main says how it stopped; here what was kept
-            kept = len(list((out / CACHE_DIR).glob("*.json")))
-            planned = f" of {args.seeds * len(CONTROLLERS)}" if args.seeds else ""
-            print(f"mr-cosim compare: {kept}{planned} runs finished; their records are kept "
-                  f"in {out / CACHE_DIR}", file=sys.stderr)
-            raise
-        extra = {}
-        if args.evidence:
-            extra["evidence"] = evidence(args.system, seeds=args.evidence_seeds,
-                                         duration=args.duration, step=args.step)
-        if args.convergence:
-            extra["convergence"] = convergence(args.system,
-                                               duration=args.convergence_duration)
-        paths = write_report(result, out, command=command, format=args.format, dpi=args.dpi,
-                             **extra)
-    if args.json:
-        doc = result.to_json()
-        if "convergence" in extra:
-            doc["convergence"] = extra["convergence"]
-        from cosim.engine.execution import strict_json
-        print(json.dumps(strict_json(doc), allow_nan=False))
-    else:
-        print(markdown_table(result))
-        print(f"\nwrote {paths['report']}, {paths['json']} and the figures in {out}")
-    return 0

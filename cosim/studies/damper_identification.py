@@ -17,6 +17,8 @@ Method
 3. ``c_eq`` is linear in alpha and c, so with beta, delta and the tanh term's share of
    ``c_eq`` chosen (30 % at 0 A, 65 % at 1 A) the coefficients follow in closed form:
    ``damper_fmu.physics.identify``.
+
+``mr-cosim identify-damper`` (`cosim.cli.identify_damper`) prints `identification`.
 """
 from __future__ import annotations
 
@@ -67,37 +69,29 @@ def identify_default() -> tuple:
     return sigma_v, damper.identify(sigma_v)
 
 
-def add_parser(sub) -> None:
-    """``mr-cosim identify-damper``."""
-    p = sub.add_parser("identify-damper", help="identify the MR damper coefficients and "
-                                               "print the equivalent damping they give",
-                       description="Identify the coefficients of eq. (11) so that the "
-                                   "damper's equivalent viscous damping spans the paper's "
-                                   "1200 to 2700 N*s/m at the passive car's RMS suspension "
-                                   "velocity on the class D road at 40 km/h, and print the "
-                                   "equivalent damping of the shipped defaults.")
-    p.add_argument("--json", action="store_true", help="print JSON")
-    p.set_defaults(func=_cmd_identify_damper)
-
-
-def _cmd_identify_damper(args) -> int:
-    import json
+def identification() -> dict:
+    """What ``mr-cosim identify-damper`` reports: the passive car's RMS suspension velocity
+    [m/s], the identified coefficients, and the equivalent damping [N*s/m] of the shipped
+    defaults at 0 to 1 A."""
     sigma_v, identified = identify_default()
     shipped = damper.DamperParams()
     ceq = {f"{i:.2f}": damper.equivalent_damping(shipped, i, sigma_v)
            for i in (0.0, 0.25, 0.5, 0.75, 1.0)}
-    result = {
+    return {
         "suspension_velocity_rms_m_per_s": sigma_v,
         "identified": {k: getattr(identified, k) for k in ("alpha_0", "alpha_1", "c_0", "c_1",
                                                            "beta", "delta")},
         "shipped_equivalent_damping_N_s_per_m": ceq,
     }
-    if args.json:
-        print(json.dumps(result))
-        return 0
-    print(f"RMS suspension velocity, passive car, ISO 8608 class D, 40 km/h: {sigma_v:.4f} m/s")
-    print("identified coefficients: " + ", ".join(
-        f"{k} = {v:.6g}" for k, v in result["identified"].items()))
-    print("equivalent viscous damping of the shipped defaults [N*s/m]: " + ", ".join(
-        f"{k} A: {v:.0f}" for k, v in ceq.items()))
-    return 0
+
+
+def identification_text(result: dict) -> str:
+    """`identification`'s ``result`` as ``mr-cosim identify-damper`` prints it."""
+    sigma_v = result["suspension_velocity_rms_m_per_s"]
+    ceq = result["shipped_equivalent_damping_N_s_per_m"]
+    return "\n".join([
+        f"RMS suspension velocity, passive car, ISO 8608 class D, 40 km/h: {sigma_v:.4f} m/s",
+        "identified coefficients: " + ", ".join(
+            f"{k} = {v:.6g}" for k, v in result["identified"].items()),
+        "equivalent viscous damping of the shipped defaults [N*s/m]: " + ", ".join(
+            f"{k} A: {v:.0f}" for k, v in ceq.items())])

@@ -1,31 +1,17 @@
-"""The damper's force loops under harmonic excitation: the paper's Fig. 3 (tooling).
+"""The energy the MR damper dissipates per cycle of harmonic excitation (tooling), from the
+loops of the paper's Fig. 3.
 
-``x(t) = A sin(2 pi f t)``, so ``v(t) = 2 pi f A cos(2 pi f t)``; the paper's test is
-A = 4 mm, f = 4 Hz, currents 0 to 1 A. (Its text says "from 0.0 A to 1.0 A with
-increment of 3.0 A", which cannot be right; we take 0.25 A steps, five loops.)
+The loops themselves (``x(t) = A sin(2 pi f t)``, constant current) are sampled, drawn and
+written by `cosim.figures.damper_loops` (the figure's data, which ``mr-cosim compare``'s
+figures draw as well); ``mr-cosim damper-loops`` is `cosim.cli.damper_loops`.
 """
 from __future__ import annotations
-
-import csv
-import math
-from pathlib import Path
 
 import numpy as np
 
 from damper_fmu import physics
 
-from cosim.errors import UsageError
-
-
-def harmonic_loop(params: physics.DamperParams, current: float, amplitude: float = 0.004,
-                  frequency: float = 4.0, samples: int = 2001):
-    """One period of the loop: ``(t [s], x [m], v [m/s], F [N])``, constant ``current`` [A]."""
-    t = np.linspace(0.0, 1.0 / frequency, samples)
-    w = 2 * math.pi * frequency
-    x = amplitude * np.sin(w * t)
-    v = amplitude * w * np.cos(w * t)
-    force = np.array([physics.mr_force(xi, vi, current, params) for xi, vi in zip(x, v)])
-    return t, x, v, force
+from cosim.figures.damper_loops import harmonic_loop
 
 
 def dissipated_energy(params: physics.DamperParams, current: float, amplitude: float = 0.004,
@@ -34,96 +20,3 @@ def dissipated_energy(params: physics.DamperParams, current: float, amplitude: f
     t, _, v, force = harmonic_loop(params, current, amplitude, frequency, samples)
     power = force * v
     return float(np.sum(0.5 * (power[1:] + power[:-1]) * np.diff(t)))  # trapezoid rule
-
-
-def loops_figure(loops: dict, amplitude: float = 0.004, frequency: float = 4.0):
-    """Fig. 3 from ``{current [A]: harmonic_loop(...)}``: (a) force against displacement,
-    (b) force against velocity; one legend beside the panels, outside both, so that it
-    covers no loop. Matplotlib's object API only (``cosim.figures.style``)."""
-    from matplotlib import colormaps
-    from matplotlib.lines import Line2D
-    from matplotlib.ticker import MaxNLocator
-
-    from cosim.figures import style as figures
-    currents = sorted(loops)
-    fig = figures.new_figure(11.0, 4.6)
-    ax1, ax2 = fig.subplots(1, 2)
-    cmap = colormaps["viridis"]
-    handles = []
-    for k, i in enumerate(currents):
-        _, x, v, force = loops[i]
-        color = cmap(0.9 * k / max(1, len(currents) - 1))
-        # the 0 A loop (the off-state) drawn dashed and on top: it is the one to compare
-        style = {"color": color, "linewidth": 1.4, "linestyle": "--" if i == 0 else "-",
-                 "zorder": 4 if i == 0 else 3}
-        ax1.plot(x * 1e3, force, **style)
-        ax2.plot(v, force, **style)
-        handles.append(Line2D([], [], label=f"I = {i:.2f} A", **style))
-    ax1.set(xlabel="displacement [mm]", ylabel="damper force [N]")
-    ax1.set_title("(a) force-displacement", fontsize=10)
-    ax2.set(xlabel="velocity [m/s]", ylabel="damper force [N]")
-    ax2.set_title("(b) force-velocity", fontsize=10)
-    for ax in (ax1, ax2):
-        ax.grid(True, alpha=0.3)
-        ax.xaxis.set_major_locator(MaxNLocator(nbins=6, steps=[1, 2, 2.5, 5, 10]))
-        ax.yaxis.set_major_locator(MaxNLocator(nbins=7))
-        ax.tick_params(labelsize=8)
-        ax.axhline(0.0, color="0.5", linewidth=0.6, zorder=1)
-        ax.axvline(0.0, color="0.5", linewidth=0.6, zorder=1)
-    figures.figure_legend(fig, handles, ncol=1, where="center right")
-    figures.set_title(fig, "Fig. 3: MR damper loops under harmonic excitation",
-                      f"x(t) = {amplitude * 1e3:g} mm · sin(2π · {frequency:g} Hz · t), "
-                      f"constant coil current {currents[0]:g} to {currents[-1]:g} A")
-    return fig
-
-
-def write_loops(out_dir: Path, params: physics.DamperParams = physics.DamperParams(),
-                currents=(0.0, 0.25, 0.5, 0.75, 1.0), amplitude: float = 0.004,
-                frequency: float = 4.0, format: str = "png", dpi: float = 150) -> dict:
-    """Write ``damper_loops.csv`` and the figure ``damper_loops.<format>`` ("png", "svg"
-    or "pdf", at ``dpi``) into ``out_dir``; return ``{"csv": path, "figure": path,
-    <format>: path}`` (so ``["png"]`` is the figure of the default format)."""
-    from cosim.figures import style as figures
-    fmt = figures.check_format(format)
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    loops = {i: harmonic_loop(params, i, amplitude, frequency, samples=401) for i in currents}
-    csv_path = out_dir / "damper_loops.csv"
-    with csv_path.open("w", newline="") as fh:
-        writer = csv.writer(fh)
-        writer.writerow(["time", "defl", "defl_rate"] + [f"F_{i:.2f}A" for i in currents])
-        t, x, v, _ = loops[currents[0]]
-        for k in range(len(t)):
-            writer.writerow([f"{t[k]:.6g}", f"{x[k]:.6g}", f"{v[k]:.6g}"]
-                            + [f"{loops[i][3][k]:.6g}" for i in currents])
-    fig = loops_figure(loops, amplitude, frequency)
-    path = figures.save(fig, out_dir / "damper_loops", fmt, dpi)
-    return {"csv": csv_path, "figure": path, fmt: path}
-
-
-def add_parser(sub) -> None:
-    """``mr-cosim damper-loops``."""
-    from cosim.figures.style import add_figure_options
-    p = sub.add_parser("damper-loops", help="force-displacement and force-velocity loops "
-                                            "(the paper's Fig. 3) as a figure and CSV",
-                       description="The MR damper's force against displacement and velocity "
-                                   "under harmonic excitation x = A sin(2 pi f t), at 0 to "
-                                   "1 A in 0.25 A steps (the paper's Fig. 3).")
-    p.add_argument("--out", required=True, help="output folder")
-    p.add_argument("--amplitude", type=float, default=0.004,
-                   help="amplitude [m] (default 0.004)")
-    p.add_argument("--frequency", type=float, default=4.0, help="frequency [Hz] (default 4)")
-    add_figure_options(p)
-    p.set_defaults(func=_cmd_damper_loops)
-
-
-def _cmd_damper_loops(args) -> int:
-    from cosim.figures.style import check_dpi
-    for name, value, unit in (("--amplitude", args.amplitude, "m"),
-                              ("--frequency", args.frequency, "Hz")):
-        if not (math.isfinite(value) and value > 0):
-            raise UsageError(f"{name} must be a finite number > 0 {unit} but was {value:g}")
-    paths = write_loops(Path(args.out), amplitude=args.amplitude, frequency=args.frequency,
-                        format=args.format, dpi=check_dpi(args.dpi))
-    print(f"wrote {paths['csv']}\nwrote {paths['figure']}")
-    return 0

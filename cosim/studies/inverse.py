@@ -1,4 +1,4 @@
-"""``mr-cosim inverse``: which of the paper's open assumptions would reproduce its table.
+"""The inverse study: which of the paper's open assumptions would reproduce its table.
 
 An exploration, not the shipped configuration (which stays the paper's stated one: the
 damper identified for 1200 / 2700 N*s/m, a 10 ms current lag, the observer, the rear
@@ -34,14 +34,16 @@ what is missing). First a coarse grid, then a finer grid around the best point o
 combinations that came closest (``[refine]``). The report (``OUT/inverse_study.md``,
 ``inverse_study.json``, one figure per band) says from the numbers which assumptions fit
 and which cannot, whatever the rest.
+
+This module computes (the targets, the grid, the runs, the judgement, the findings and their
+statement); `cosim.studies.inverse_report` writes the report and the JSON,
+`cosim.figures.inverse` draws the figures, `cosim.cli.inverse` is ``mr-cosim inverse``.
 """
 from __future__ import annotations
 
 import itertools
-import json
 import math
 import re
-import sys
 import time as _time
 from dataclasses import dataclass
 from pathlib import Path
@@ -53,8 +55,7 @@ from cosim.errors import UsageError
 
 __all__ = ["StudyConfig", "load_study", "paper_targets", "within_spread", "spread_score",
            "reduction_stats", "damper_overrides", "point_specs", "run_points", "run_study",
-           "judge", "analyse", "refinement", "statement_lines", "table_markdown",
-           "statement_markdown", "runs_markdown", "write_report", "dumps", "add_parser"]
+           "judge", "analyse", "refinement", "statement_lines", "point_targets"]
 
 #: The controllers of the paper's table.
 CONTROLLERS = ("skyhook", "combined")
@@ -596,65 +597,6 @@ def _combo_text(c: dict) -> str:
             f"{_label('road_mode', c['road_mode'])}, {_label('band', c['band'])}")
 
 
-def runs_markdown(doc: dict) -> str:
-    """How the study ran: its grid, the runs, the wall time."""
-    s, g = doc["settings"], doc["settings"]["grid"]
-
-    def vals(name, unit=""):
-        return ", ".join(f"{v:g}" if isinstance(v, float) else str(v).lower()
-                         for v in g[name]) + unit
-    return "\n".join([
-        f"- c_eq(0 A): {vals('c_eq_off', ' N*s/m')}; c_eq(1 A): {vals('c_eq_on', ' N*s/m')}",
-        f"- damper.time_constant: {vals('time_constant', ' s')}; controller.use_observer: "
-        f"{vals('use_observer')}; road_mode: {vals('road_mode')}",
-        f"- judged over the whole band and below {s['band_hz']:g} Hz (the same runs)",
-        f"- {doc['n_points']['coarse']} coarse points, then {doc['n_points']['refined']} "
-        f"refined ones around the best point of the {s['refine']['combos']} combinations that "
-        f"came closest ({s['refine']['points']} x {s['refine']['points']} from neighbour to "
-        f"neighbour)",
-        f"- {doc['n_runs']} runs (skyhook and combined at every point, passive once per road "
-        f"and seed) of {s['duration']:g} s, seeds {', '.join(map(str, s['seeds']))}, ISO 8608 "
-        f"class {s['road_class']}, {s['speed_kmh']:g} km/h, on `{s['system']}` with "
-        f"{doc['workers']} dask workers: "
-        + ("all computed" if doc["n_computed"] == doc["n_runs"] else
-           f"{doc['n_computed']} computed, the others cached")
-        + f", in {doc['wall_time_s'] / 60:.1f} min wall time"])
-
-
-def statement_markdown(doc: dict) -> str:
-    return "\n".join(statement_lines(doc))
-
-
-def table_markdown(doc: dict) -> str:
-    """One row per combination of the discrete assumptions and band: how many damping pairs
-    fit all the targets, the best pair, and its reductions (mean ± std over the seeds)."""
-    targets = doc["targets"]
-    head = ("| current lag | signals | road | band | fit / points | best c_eq(0 A) / "
-            "c_eq(1 A) [N*s/m] | worst \\|mean − paper\\| / std | most fit: figures at "
-            "c_eq(0 A) / c_eq(1 A) | "
-            + " | ".join(f"{t['name']} (paper {t['paper']:+.1f})" for t in targets) + " |")
-    rows = [head, "|" + "---|" * (8 + len(targets))]
-    for c in doc["combos"]:
-        b = c["best"]
-        cells = []
-        for t in targets:
-            mean, std = b["targets"][t["name"]]
-            mark = "**" if t["name"] in b["fits"] else ""
-            cells.append(f"{mark}{mean:+.1f} ± {std:.1f}{mark}")
-        rows.append(f"| {c['time_constant'] * 1e3:g} ms | "
-                    f"{'observer' if c['use_observer'] else 'ideal'} | {c['road_mode']} | "
-                    f"{c['band']} | {c['n_fit']} / {c['n_points']} | {b['c_eq_off']:g} / "
-                    f"{b['c_eq_on']:g} | {b['score']:.2f} | {len(c['most']['fits'])} at "
-                    f"{c['most']['c_eq_off']:g} / {c['most']['c_eq_on']:g} | "
-                    + " | ".join(cells) + " |")
-    s = doc["settings"]
-    rows += ["", f"Reductions against the passive car [%], positive when better, paired on the "
-             f"same road; mean ± standard deviation over {len(s['seeds'])} seeds, "
-             f"{s['duration']:g} s each; bold: within the spread of the paper's value. The "
-             f"tyre load is the right front wheel's, always over the whole band."]
-    return "\n".join(rows)
-
-
 # ---------------------------------------------------------------------------- the study
 def run_study(cfg: StudyConfig, out_dir, workers: Optional[int] = None,
               progress: Optional[bool] = None, system=None, log=print) -> dict:
@@ -717,144 +659,3 @@ def _rounded(found: dict) -> dict:
             return [walk(v) for v in x]
         return x
     return walk(found)
-
-
-# --------------------------------------------------------------------------- the report
-def write_figures(doc: dict, out_dir, format: str = "png", dpi: float = 150) -> dict:
-    """One figure per band: rows = targets, columns = combinations of the discrete
-    assumptions; each reduction against c_eq(1 A), a line per c_eq(0 A) (the coarse grid),
-    its seed-to-seed spread shaded, the paper's value dashed."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    out_dir = Path(out_dir)
-    s = doc["settings"]
-    offs, ons = s["grid"]["c_eq_off"], s["grid"]["c_eq_on"]
-    combos = list(itertools.product(*(s["grid"][n] for n in DISCRETE)))
-    index = {tuple(p["point"]): p for p in doc["points"]}
-    colours = plt.get_cmap("viridis")(np.linspace(0, 0.9, len(offs)))
-    paths = {}
-    for band in s["bands"]:
-        n_r, n_c = len(doc["targets"]), len(combos)
-        fig, axes = plt.subplots(n_r, n_c, figsize=(1.9 * n_c + 1, 1.45 * n_r + 1),
-                                 sharex=True, sharey="row", squeeze=False)
-        for j, combo in enumerate(combos):
-            axes[0, j].set_title(f"{combo[0] * 1e3:g} ms, "
-                                 f"{'observer' if combo[1] else 'ideal'},\n{combo[2]}",
-                                 fontsize=7)
-            for i, t in enumerate(doc["targets"]):
-                ax = axes[i, j]
-                ax.axhline(t["paper"], color="k", ls="--", lw=0.8)
-                for off, col in zip(offs, colours):
-                    vals = [point_targets(doc, index[combo + (off, on)], band)[t["name"]]
-                            for on in ons if combo + (off, on) in index]
-                    xs = [on for on in ons if combo + (off, on) in index]
-                    if not vals:
-                        continue
-                    m = np.array([v[0] for v in vals], dtype=float)
-                    sd = np.array([v[1] for v in vals], dtype=float)
-                    ax.plot(xs, m, "o-", color=col, ms=2, lw=0.8,
-                            label=f"{off:g}" if (i, j) == (0, 0) else None)
-                    ax.fill_between(xs, m - sd, m + sd, color=col, alpha=0.12, lw=0)
-                ax.tick_params(labelsize=6)
-                if j == 0:
-                    ax.set_ylabel(t["name"].replace(" ", "\n") + "\n[%]", fontsize=6)
-                if i == n_r - 1:
-                    ax.set_xlabel("c_eq(1 A) [N*s/m]", fontsize=6)
-        fig.legend(title="c_eq(0 A) [N*s/m]", loc="lower center", fontsize=6, title_fontsize=6,
-                   ncol=len(offs))
-        fig.suptitle(f"An exploration, {band}: reduction against passive [%], mean over "
-                     f"{len(s['seeds'])} seeds ± std shaded; the paper's value dashed",
-                     fontsize=8)
-        fig.tight_layout(rect=(0, 0.05, 1, 0.96))
-        slug = "full" if band == FULL else "band"
-        path = out_dir / f"inverse_{slug}.{format}"
-        fig.savefig(path, dpi=dpi)
-        plt.close(fig)
-        paths[f"figure_{slug}"] = path
-    return paths
-
-
-def write_report(doc: dict, out_dir, command: str = "", format: str = "png",
-                 dpi: float = 150) -> dict:
-    """``inverse_study.md``, ``inverse_study.json`` and the figures into ``out_dir``."""
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    figures = write_figures(doc, out_dir, format=format, dpi=dpi)
-    lines = ["# What the paper's table needs: an inverse study", "",
-             "An exploration of the inputs the paper leaves open; the shipped configuration "
-             "stays the paper's stated one.", ""]
-    if command:
-        lines += [f"Made by `{command}`.", ""]
-    lines += ["## The grid and the runs", "", runs_markdown(doc), "", "## What fits", "",
-              statement_markdown(doc), "", "## The best point of each combination", "",
-              table_markdown(doc), "", "## Figures", ""]
-    lines += [f"![{k}]({p.name})" for k, p in figures.items()]
-    report = out_dir / "inverse_study.md"
-    report.write_text("\n".join(lines) + "\n")
-    data = out_dir / "inverse_study.json"
-    data.write_text(dumps(doc))
-    return {"report": report, "json": data, **figures}
-
-
-def dumps(doc: dict) -> str:
-    """The study's JSON as written: strict JSON, one point to a line."""
-    from cosim.engine.execution import strict_json
-    doc = strict_json(doc)
-    head = json.dumps({k: v for k, v in doc.items() if k != "points"}, indent=1,
-                      allow_nan=False)
-    points = ",\n  ".join(json.dumps(p, separators=(",", ":"), allow_nan=False)
-                          for p in doc.get("points", ()))
-    return head[:-2] + ',\n "points": [\n  ' + points + '\n ]\n}\n'
-
-
-# ----------------------------------------------------------------------------- the command
-def add_parser(sub) -> None:
-    """``mr-cosim inverse``."""
-    p = sub.add_parser("inverse", help="an exploration: which of the paper's open assumptions "
-                                       "(damping range, current lag, observer, road, band) "
-                                       "would reproduce its table",
-                       description="Run the inverse study of a TOML file (docs/"
-                                   "inverse_study.toml) on dask, cached in OUT/cache and "
-                                   "resumable, and write OUT/inverse_study.md, .json and one "
-                                   "figure per band.")
-    p.add_argument("config", help="the study's TOML file")
-    p.add_argument("--out", default="results/inverse", help="output folder (default "
-                                                            "results/inverse)")
-    p.add_argument("--system", help="SSP file (default: the study's, "
-                                    "fmus/FullVehicleNative.ssp)")
-    p.add_argument("--workers", type=int, help="local cluster size (default: one per core)")
-    p.add_argument("--copy-json", metavar="PATH",
-                   help="also write the study's JSON here (docs/inverse_study.json)")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    from cosim.figures.style import add_figure_options
-    add_figure_options(p)
-    p.set_defaults(func=_cmd_inverse)
-
-
-def _cmd_inverse(args) -> int:
-    import shlex
-
-    from cosim.figures.style import check_dpi, check_format
-    from cosim.runs.cluster import check_workers
-    check_workers(args.workers)
-    fmt, dpi = check_format(args.format), check_dpi(args.dpi)
-    cfg = load_study(args.config)
-    command = " ".join(["mr-cosim"] + [shlex.quote(a) for a in sys.argv[1:]]) \
-        if sys.argv[1:2] == ["inverse"] else f"mr-cosim inverse {args.config} --out {args.out}"
-    from cosim.engine.lifecycle import OutputFolder
-    study_system(cfg, args.system)  # a missing system is named before a folder is made
-    with OutputFolder(args.out, command="mr-cosim inverse"):  # one command at a time
-        doc = run_study(cfg, args.out, workers=args.workers,
-                        progress=False if args.no_progress else None, system=args.system,
-                        log=lambda m: print(m, file=sys.stderr))
-        paths = write_report(doc, args.out, command=command, format=fmt, dpi=dpi)
-    if args.copy_json:
-        Path(args.copy_json).write_text(dumps(doc))
-        paths["copy"] = Path(args.copy_json)
-    print(statement_markdown(doc))
-    print(f"\n{doc['n_runs']} runs, {doc['wall_time_s']:.0f} s")
-    for path in paths.values():
-        print(f"wrote {path}")
-    return 0

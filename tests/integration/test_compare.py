@@ -6,7 +6,8 @@ from pathlib import Path
 
 import pytest
 
-from cosim.studies.compare import PAPER, compare, markdown_table, write_report
+from cosim.studies.compare import PAPER, compare
+from cosim.studies.compare_report import markdown_table, write_report
 from cosim.car.metrics import METRIC_NAMES
 
 pytestmark = pytest.mark.fmu

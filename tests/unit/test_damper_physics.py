@@ -4,7 +4,8 @@ import math
 import numpy as np
 import pytest
 
-from cosim.studies.damper_loops import dissipated_energy, write_loops
+from cosim.figures.damper_loops import write_loops
+from cosim.studies.damper_loops import dissipated_energy
 from damper_fmu import physics
 from damper_fmu.physics import DamperParams
 

@@ -1,4 +1,4 @@
-"""The figures (cosim.figures.compare, cosim.figures.sweep, cosim.studies.damper_loops, cosim.figures.style)
+"""The figures (cosim.figures.compare, cosim.figures.sweep, cosim.figures.damper_loops, cosim.figures.style)
 rendered from small synthetic data: no two texts overlap as matplotlib lays them out, the
 format and dpi arguments work, and pyplot's global state is left alone."""
 import struct
@@ -8,9 +8,7 @@ import numpy as np
 import pytest
 
 from cosim.figures import compare as compare_plots
-
-from cosim.studies import damper_loops
-
+from cosim.figures import damper_loops
 from cosim.figures import style as figures
 from cosim.figures import sweep as sweep_plots
 from cosim.studies.compare import CompareResult

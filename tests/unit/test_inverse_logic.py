@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from cosim.studies import inverse
+from cosim.studies import inverse, inverse_report
 from cosim.errors import UsageError
 from cosim.car.metrics import band_metric_name, band_rms
 
@@ -110,7 +110,7 @@ def test_the_statement_says_which_assumptions_fit_and_which_cannot():
     assert by["use_observer", False]["n_fit"] == 0
     assert by["band", "0-3 Hz"]["n_fit"] == 0
     doc = {"targets": inverse.paper_targets(), **found}
-    text = inverse.statement_markdown(doc)
+    text = inverse_report.statement_markdown(doc)
     assert "**1 of 4** (point, band) cells reproduce all 7" in text
     assert "- **Cannot**, whatever the rest: ideal signals (no cell of 2 fits all 7); no " \
            "cell reaches skyhook body_acc_rms (paper +19.9 %, closest +24.9 ± 1.0 %)" in text
@@ -122,7 +122,7 @@ def test_the_statement_says_which_assumptions_fit_and_which_cannot():
 def test_the_statement_without_any_fit_names_the_closest_point_and_what_it_misses():
     cfg = _cfg()
     found = inverse.analyse(cfg, _judged(fits_a=False))
-    text = inverse.statement_markdown({"targets": inverse.paper_targets(), **found})
+    text = inverse_report.statement_markdown({"targets": inverse.paper_targets(), **found})
     assert text.startswith("- **No** (point, band) cell of the 4 reproduces all 7")
     assert "fits 0 of 7; it misses skyhook body_acc_rms" in text
     assert "Can reproduce" not in text
@@ -258,7 +258,7 @@ def test_figures_reached_apart_but_never_together_are_named():
     full = next(x for x in found["bands"] if x["band"] == "full")
     assert full["reached"] == names[:3] and full["most_fit"] == 2
     assert full["never_together"] == [[names[0], names[2]], [names[1], names[2]]]
-    text = inverse.statement_markdown({"targets": inverse.paper_targets(), **found})
+    text = inverse_report.statement_markdown({"targets": inverse.paper_targets(), **found})
     assert (f"- In the whole band a cell fits at most 2 of 7; no cell reaches "
             f"{', '.join(names[3:])}; never reached together: {names[0]} with {names[2]}; "
             f"{names[1]} with {names[2]}.") in text

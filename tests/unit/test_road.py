@@ -368,8 +368,7 @@ def test_default_road_mode_is_the_papers_delayed():
 def test_cli_and_sweep_take_the_coherent_mode():
     import argparse
 
-    from cosim.studies import compare
-
+    from cosim.cli import compare
     from cosim.cli import run as run_cmd
     from cosim.runs.spec import normalise_spec
     parser = argparse.ArgumentParser()

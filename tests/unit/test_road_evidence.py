@@ -1,6 +1,7 @@
-"""compare --evidence's roll table by road mode (cosim.studies.compare.road_evidence_table), on
+"""compare --evidence's roll table by road mode (cosim.studies.compare_report.road_evidence_table), on
 hand-made results whose numbers are worked out by hand."""
-from cosim.studies.compare import CompareResult, evidence_table, evidence_variants, road_evidence_table
+from cosim.studies.compare import CompareResult, evidence_variants
+from cosim.studies.compare_report import evidence_table, road_evidence_table
 from cosim.car.metrics import METRIC_NAMES
 
 

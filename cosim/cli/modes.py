@@ -1,5 +1,6 @@
 """``mr-cosim modes``: the undamped natural frequencies and mode shapes of the 7-DOF
-vehicle (paper Sec. II.D), from ``vehicle_fmu.physics.modal_analysis``."""
+vehicle (paper Sec. II.D), from ``vehicle_fmu.physics.modal_analysis``; the command alone
+(the computing is the vehicle's physics)."""
 from __future__ import annotations
 
 import json
