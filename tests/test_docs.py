@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from cosim.cli.docs import BLOCKS, Sources, doc_files, find_blocks, stale_blocks, stale_message
+from cosim.studies.docs_blocks import BLOCKS, Sources, doc_files, find_blocks, stale_blocks, stale_message
 
 ROOT = Path(__file__).resolve().parents[1]
 README = ROOT / "README.md"

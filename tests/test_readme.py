@@ -53,14 +53,14 @@ def test_main_job_commands_of_the_readme_run(tmp_path):
 
 
 def _block(name: str) -> str:
-    from cosim.cli.docs import find_blocks
+    from cosim.studies.docs_blocks import find_blocks
     return next(text for _, n, text in find_blocks(ROOT) if n == name).strip()
 
 
 def _check_the_compare_blocks_and_claims(doc: dict, report: str):
     """The README's results at a glance and the tables of docs/results.md are what the main
     job's compare printed, and the claims docs/results.md makes about them hold."""
-    from cosim.cli.docs import glance, report_sections
+    from cosim.studies.docs_blocks import glance, report_sections
     sections = report_sections(report)
     for name, made in (("glance", glance(doc)), ("compare", sections["compare"]),
                        ("compare-band", sections["compare-band"])):
