@@ -1,1 +1,27 @@
-"""cosim.cli."""
+"""``mr-cosim``, the command line: one module per command, each with its ``add_parser`` and
+the function that turns the parsed arguments into a call of the layers below; nothing
+outside this package (but ``__main__`` modules) imports it. The console script is
+`cosim.cli.main.console`.
+
+===================  =====================================================================
+``main``             assembles the commands' ``add_parser``; signals from the first
+                     instant; the exit codes
+``common``           what the commands share: the default folders, ``--system``, ``--set``,
+                     ``--replace``
+``__main__``         ``python -m cosim.cli``
+``run``              ``mr-cosim run``: one run of an SSP system, the car or any other
+``plot``             ``mr-cosim plot``: the signals of runs and cross-check CSVs
+``compare``          ``mr-cosim compare``
+``inverse``          ``mr-cosim inverse``
+``modes``            ``mr-cosim modes``
+``damper_loops``     ``mr-cosim damper-loops``
+``identify_damper``  ``mr-cosim identify-damper``
+``sweep``            ``mr-cosim sweep``: its options and messages
+``bench``            ``mr-cosim bench``
+``twins``            ``mr-cosim twins``
+``docs``             ``mr-cosim docs`` and ``mr-cosim variables``
+===================  =====================================================================
+
+The commands ``build``, ``validate`` and ``export-system`` are registered from their own
+layers' modules (`cosim.build.python_fmus`, `cosim.validate.core`, `cosim.build.export`).
+"""

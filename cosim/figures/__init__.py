@@ -1,1 +1,16 @@
-"""cosim.figures."""
+"""The figures: matplotlib's object API only (no pyplot state, no display), drawn from the
+data they are given; a figure module imports no study (`cosim.studies`) and no command
+(`cosim.cli`). Import the figure's own module; the package exports nothing of its own.
+
+================  ========================================================================
+``style``         what the figures share: styles per controller, envelopes at screen
+                  resolution, titles, saving as PNG, SVG or PDF, the check that no two
+                  texts overlap, the figure options of the commands
+``run``           the figure of one run of the car (``mr-cosim run``'s ``signals.png``)
+``compare``       the paper's figures redrawn from a compare result
+``damper_loops``  the paper's Fig. 3: the damper's loops under harmonic excitation, sampled
+                  from the damper's physics, drawn and written with their CSV
+``inverse``       the inverse study's figures, from its JSON document
+``sweep``         the summary plots of a sweep and of its alpha study
+================  ========================================================================
+"""

@@ -1,4 +1,4 @@
-"""``mr-cosim bench``: the speed and memory figures of the master, in one run on one machine.
+"""The speed and memory figures of the master (``mr-cosim bench``), in one run on one machine.
 
 Every figure is measured when the command runs; nothing is stored. The full system
 (vehicle, four dampers, controller, road) over 20 s of simulated time:

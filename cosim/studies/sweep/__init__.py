@@ -1,4 +1,4 @@
-"""``mr-cosim sweep``: many co-simulations on dask.distributed, from a laptop to a cluster.
+"""The sweep study (``mr-cosim sweep``): many co-simulations on dask.distributed, from a laptop to a cluster.
 
 A *run* is fully defined by a small dict of parameters, a *run spec* (`cosim.runs.spec`)::
 
@@ -13,22 +13,24 @@ runner (`cosim.runs.batch`, which ``mr-cosim compare`` and ``bench`` share) and 
 run, the summary plots and, when ``controller.alpha`` is swept over at least three
 values, ``DIR/alpha_report.md``.
 
-The modules, one reason to change each:
+The modules of this package, one reason to change each:
 
 ==================  ======================================================================
-``spec``            run specs: fields, defaults, aliases, keys; the grammar of values and
-                    seeds, TOML, grid and random expansion, the check against the system
-``cache``           one JSON record per run, written atomically, checked when read
-``tasks``           the worker task: one run spec in, its record out
-``cluster``         the dask LocalCluster or a scheduler address; worker count; signals
 ``runner``          the sweep: cache look-up, the batch, the table, plots, the report;
                     resumable and interrupt-safe
 ``output``          ``results.csv`` and ``results.parquet``
 ``stats``           the alpha study's optimum and its bootstrap interval
 ``report``          the Markdown alpha report
-``plots``           the figures of a sweep
-``cli``             ``mr-cosim sweep`` (`add_parser`)
 ==================  ======================================================================
+
+What a sweep runs on lives below it, in `cosim.runs` (shared with ``mr-cosim compare``,
+``inverse`` and ``bench``): the run specs (`cosim.runs.spec`: fields, defaults, aliases,
+keys; the grammar of values and seeds, TOML, grid and random expansion, the check against
+the system), the cache (`cosim.runs.cache`: one JSON record per run, written atomically,
+checked when read), the worker task (`cosim.runs.tasks`: one run spec in, its record out)
+and the cluster (`cosim.runs.cluster`: the dask LocalCluster or a scheduler address; worker
+count; signals). The figures of a sweep are `cosim.figures.sweep`, the command
+``mr-cosim sweep`` is `cosim.cli.sweep`.
 
 The public API (exported here)
 ------------------------------
@@ -38,8 +40,9 @@ run specs: `RUN_FIELDS`, `DEFAULTS`, `ALIASES`, `ALPHA_STUDY`, `Dimension`,
 the cache: `Cache`, `record_problem`; one run: `run_one`; the cluster: `open_client`,
 `check_workers`, `default_workers`, `max_workers`; the sweep: `run_sweep`, `SweepResult`;
 the table: `result_columns`, `write_table`, `read_table`; the alpha study: `alpha_study`,
-`write_alpha_report`. The command is `cosim.cli.sweep`. The plots are in `cosim.figures.sweep`
-(matplotlib, imported when drawn); the throughput benchmark is `cosim.studies.bench.throughput`.
+`write_alpha_report` (the run specs, the cache, one run and the cluster re-exported from
+`cosim.runs`). The plots are drawn by `cosim.figures.sweep` (matplotlib, imported when
+drawn); the throughput benchmark is `cosim.studies.bench.throughput`.
 
 Python API::
 
