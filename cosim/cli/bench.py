@@ -36,7 +36,8 @@ def add_parser(subparsers) -> None:
 
 
 def _cmd_bench(args) -> int:
-    from cosim.studies.bench import run_bench, table
+    from cosim.studies.bench import run_bench
+    from cosim.studies.bench_report import table
     started = time.perf_counter()
     figures = run_bench(args.system, duration=args.duration,
                         memory_duration=args.memory_duration, memory_step=args.memory_step,

@@ -4,10 +4,11 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from cosim.cli.common import DEFAULT_SYSTEM, Given, system_path
+
 
 def add_parser(sub) -> None:
     """``mr-cosim compare``."""
-    from cosim.cli.common import DEFAULT_SYSTEM, Given
     p = sub.add_parser("compare", help="the paper's evaluation: passive, skyhook and combined "
                                        "on the same roads, beside the paper's numbers",
                        description="Run passive, skyhook and combined on the same ISO 8608 "
@@ -51,7 +52,6 @@ def _cmd_compare(args) -> int:
     import json
     import sys
 
-    from cosim.cli.common import system_path
     from cosim.studies.compare import CONTROLLERS, compare, convergence, evidence
     from cosim.studies.compare_report import markdown_table, write_report
     from cosim.figures.style import check_dpi

@@ -16,7 +16,8 @@ the study's own module; the package exports nothing of its own.
 ``sweep/``                many runs on dask, the results table and the alpha study (its
                           ``__init__`` has its own table)
 ``twins``                 the evidence that the native twins compute what the Python ones do
-``bench``                 the speed and memory figures of the master
+``bench``                 the speed and memory figures of the master, measured
+``bench_report``          bench's figures as Markdown, each beside its target
 ``damper_identification`` the covariance analysis of the passive car and the damper
                           coefficients identified from it
 ``damper_loops``          the energy the damper dissipates per cycle of Fig. 3's loops

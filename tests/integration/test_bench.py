@@ -6,7 +6,8 @@ import shutil
 
 import pytest
 
-from cosim.studies.bench import native_systems, run_bench, table
+from cosim.studies.bench import native_systems, run_bench
+from cosim.studies.bench_report import table
 
 pytestmark = [pytest.mark.fmu, pytest.mark.slow]
 
