@@ -22,10 +22,11 @@ one runs in a C host without Python (tests/integration/test_native_hosts.py).
 
 Platforms: fmpy ships its container library for linux64, win64 and darwin64, but the
 container runs on a platform only where every component FMU it unpacks has a binary too.
-The export keeps ``binaries/<platform>/`` only for those (`missing_platforms`, from what
-the component FMUs hold), and ``mr-cosim validate`` checks the same of any fmpy container
-("container platforms"). The Python components are pythonfmu FMUs, whose library has two
-defects that crashed hosts of the container; the components work around both themselves
+The export keeps ``binaries/<platform>/`` only for those
+(`cosim.engine.archive.missing_platforms`, from what the component FMUs hold), and
+``mr-cosim validate`` checks the same of any fmpy container ("container platforms"). The
+Python components are pythonfmu FMUs, whose library has two defects that crashed hosts of
+the container; the components work around both themselves
 (``fmi_slave_support.guard_the_host``, docs/interop.md).
 
 The container's variables:
@@ -88,11 +89,11 @@ from typing import Dict, List, Optional, Sequence, Tuple
 
 from cosim.car.experiment import DEFAULT_SYSTEM
 from cosim.errors import UsageError
+from cosim.engine.archive import binary_platforms, container_components, missing_platforms
 from cosim.engine.lifecycle import temporary_directory
 
 __all__ = ["DEFAULT_STEP", "DEFAULT_NATIVE_SYSTEM", "export_system", "exchange_order",
-           "container_names", "python_components", "binary_platforms", "container_components",
-           "missing_platforms", "add_parser"]
+           "container_names", "python_components", "add_parser"]
 
 #: The system ``native=True`` exports by default: the same car, the native (C) twins.
 DEFAULT_NATIVE_SYSTEM = Path("fmus") / "FullVehicleNative.ssp"
@@ -101,70 +102,6 @@ DEFAULT_STEP = 0.001
 REQUIREMENTS = "resources/requirements.txt"
 #: The model identifier (and library name) of fmpy's container FMU
 CONTAINER_IDENTIFIER = "container_fmu"
-#: Where fmpy's container FMU lists its components (name, path, modelIdentifier, FMI version)
-CONTAINER_CONFIG = "resources/container.json"
-#: FMI 2.0.4 §2.3: the platform folders of binaries/ and their shared-library extensions
-LIBRARY_EXTENSIONS = {"win32": ".dll", "win64": ".dll", "linux32": ".so", "linux64": ".so",
-                      "darwin32": ".dylib", "darwin64": ".dylib"}
-#: The FMI 3.0 platform tuple of an FMI 2.0 platform (an FMI 3 component's binaries/ folder)
-FMI3_PLATFORMS = {"win32": "x86-windows", "win64": "x86_64-windows", "linux32": "x86-linux",
-                  "linux64": "x86_64-linux", "darwin64": "x86_64-darwin"}
-
-
-def binary_platforms(names: Sequence[str], model_identifier: str,
-                     folder: str = "") -> Dict[str, str]:
-    """``{platform: archive path}`` of the binaries ``<folder>binaries/<platform>/
-    <model_identifier>.<dll|so|dylib>`` among the archive entries ``names``; a platform
-    FMI 2.0 names must have its own extension (``.so`` for linux64 ...), another platform
-    folder any of the three."""
-    out = {}
-    for name in names:
-        if not name.startswith(folder):
-            continue
-        parts = name[len(folder):].split("/")
-        if len(parts) != 3 or parts[0] != "binaries" or not parts[1]:
-            continue
-        platform, file = parts[1], parts[2]
-        wanted = LIBRARY_EXTENSIONS.get(platform)
-        allowed = (wanted,) if wanted else (".dll", ".so", ".dylib")
-        if any(file == model_identifier + ext for ext in allowed):
-            out[platform] = name
-    return out
-
-
-def container_components(archive: zipfile.ZipFile) -> Optional[List[dict]]:
-    """The components of an fmpy container FMU, as its ``resources/container.json`` lists
-    them (``name``, ``path``: the folder under ``resources/`` it is unpacked in,
-    ``modelIdentifier``, ``fmiMajorVersion``); None for an FMU that is not one."""
-    import json
-    try:
-        config = json.loads(archive.read(CONTAINER_CONFIG))
-    except (KeyError, ValueError):
-        return None
-    components = config.get("components") if isinstance(config, dict) else None
-    if not isinstance(components, list) or not all(
-            isinstance(c, dict) and isinstance(c.get("path"), str)
-            and isinstance(c.get("modelIdentifier"), str) for c in components):
-        return None
-    return components
-
-
-def missing_platforms(names: Sequence[str], platforms, components) -> List[Tuple[str, str, str]]:
-    """``[(platform, component name, binary it lacks)]``: for each of ``platforms`` (FMI
-    2.0 platform folders the container declares), the components of
-    `container_components` without a binary for it. A container FMU runs on a platform
-    only where every component FMU it unpacks has one."""
-    missing = []
-    for platform in sorted(platforms):
-        for c in components:
-            folder = f"resources/{c['path']}/"
-            fmi3 = str(c.get("fmiMajorVersion", "2")) == "3"
-            folder_platform = FMI3_PLATFORMS.get(platform, platform) if fmi3 else platform
-            if folder_platform not in binary_platforms(names, c["modelIdentifier"], folder):
-                ext = LIBRARY_EXTENSIONS.get(platform, "")
-                missing.append((platform, str(c.get("name", c["path"])),
-                                f"{folder}binaries/{folder_platform}/{c['modelIdentifier']}{ext}"))
-    return missing
 
 
 def _depends(md) -> Dict[str, Optional[set]]:
@@ -516,9 +453,9 @@ def export_system(out, system=None, scenario: Optional[str] = "combined",
 
 def _unheld_platforms(archive: zipfile.ZipFile) -> List[str]:
     """The platforms fmpy's container brings its library for (``binaries/<platform>/``)
-    that some component lacks (`missing_platforms`): the export leaves them out, so that
-    the container declares a platform only where all of it runs. Raises `UsageError` when
-    no platform is left."""
+    that some component lacks (`cosim.engine.archive.missing_platforms`): the export leaves
+    them out, so that the container declares a platform only where all of it runs. Raises
+    `UsageError` when no platform is left."""
     names = archive.namelist()
     components = container_components(archive)
     have = binary_platforms(names, CONTAINER_IDENTIFIER)

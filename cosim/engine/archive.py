@@ -49,6 +49,14 @@ the end of an FMU stored inside an SSP still looks like one, and Python's ``zipf
 then reads the FMU's file list as the SSP's. So the end-of-archive record must end the
 file and the directory must end where the record begins; otherwise the archive is
 reported as truncated or corrupt.
+
+What an FMU archive holds
+-------------------------
+`binary_platforms` reads the platforms of an FMU's ``binaries/`` from its entries (FMI
+2.0.4 §2.3), `container_components` the components of an fmpy container FMU
+(``resources/container.json``), and `missing_platforms` the platforms a container declares
+that one of its components has no binary for: what ``mr-cosim export-system`` leaves out
+and ``mr-cosim validate`` reports ("container platforms").
 """
 from __future__ import annotations
 
@@ -62,14 +70,16 @@ import zipfile
 import zlib
 from dataclasses import dataclass
 from pathlib import Path
-from typing import List, Optional
+from typing import Dict, List, Optional, Sequence, Tuple
 
 from cosim.errors import UsageError
 
 __all__ = ["ArchiveError", "CorruptArchiveError", "Limits", "current_limits", "read_size",
            "check_archive", "extract",
            "DEFAULT_MAX_UNPACKED_BYTES", "DEFAULT_MAX_COMPRESSION_RATIO", "LARGE_ENTRY_BYTES",
-           "ENV_MAX_UNPACKED_BYTES", "ENV_MAX_COMPRESSION_RATIO", "format_bytes"]
+           "ENV_MAX_UNPACKED_BYTES", "ENV_MAX_COMPRESSION_RATIO", "format_bytes",
+           "CONTAINER_CONFIG", "LIBRARY_EXTENSIONS", "FMI3_PLATFORMS", "binary_platforms",
+           "container_components", "missing_platforms"]
 
 ENV_MAX_UNPACKED_BYTES = "MRSC_MAX_UNPACKED_BYTES"
 ENV_MAX_COMPRESSION_RATIO = "MRSC_MAX_COMPRESSION_RATIO"
@@ -428,3 +438,71 @@ def _write_entry(z: zipfile.ZipFile, info: zipfile.ZipInfo, target: Path, label:
                                           f"{format_bytes(lim.max_unpacked_bytes)}; "
                                    + _raise_hint(ENV_MAX_UNPACKED_BYTES, "8G"))
             dst.write(chunk)
+
+
+# --------------------------------------------------------------------------- FMU contents
+
+#: Where fmpy's container FMU lists its components (name, path, modelIdentifier, FMI version)
+CONTAINER_CONFIG = "resources/container.json"
+#: FMI 2.0.4 §2.3: the platform folders of binaries/ and their shared-library extensions
+LIBRARY_EXTENSIONS = {"win32": ".dll", "win64": ".dll", "linux32": ".so", "linux64": ".so",
+                      "darwin32": ".dylib", "darwin64": ".dylib"}
+#: The FMI 3.0 platform tuple of an FMI 2.0 platform (an FMI 3 component's binaries/ folder)
+FMI3_PLATFORMS = {"win32": "x86-windows", "win64": "x86_64-windows", "linux32": "x86-linux",
+                  "linux64": "x86_64-linux", "darwin64": "x86_64-darwin"}
+
+
+def binary_platforms(names: Sequence[str], model_identifier: str,
+                     folder: str = "") -> Dict[str, str]:
+    """``{platform: archive path}`` of the binaries ``<folder>binaries/<platform>/
+    <model_identifier>.<dll|so|dylib>`` among the archive entries ``names``; a platform
+    FMI 2.0 names must have its own extension (``.so`` for linux64 ...), another platform
+    folder any of the three."""
+    out = {}
+    for name in names:
+        if not name.startswith(folder):
+            continue
+        parts = name[len(folder):].split("/")
+        if len(parts) != 3 or parts[0] != "binaries" or not parts[1]:
+            continue
+        platform, file = parts[1], parts[2]
+        wanted = LIBRARY_EXTENSIONS.get(platform)
+        allowed = (wanted,) if wanted else (".dll", ".so", ".dylib")
+        if any(file == model_identifier + ext for ext in allowed):
+            out[platform] = name
+    return out
+
+
+def container_components(archive: zipfile.ZipFile) -> Optional[List[dict]]:
+    """The components of an fmpy container FMU, as its ``resources/container.json`` lists
+    them (``name``, ``path``: the folder under ``resources/`` it is unpacked in,
+    ``modelIdentifier``, ``fmiMajorVersion``); None for an FMU that is not one."""
+    import json
+    try:
+        config = json.loads(archive.read(CONTAINER_CONFIG))
+    except (KeyError, ValueError):
+        return None
+    components = config.get("components") if isinstance(config, dict) else None
+    if not isinstance(components, list) or not all(
+            isinstance(c, dict) and isinstance(c.get("path"), str)
+            and isinstance(c.get("modelIdentifier"), str) for c in components):
+        return None
+    return components
+
+
+def missing_platforms(names: Sequence[str], platforms, components) -> List[Tuple[str, str, str]]:
+    """``[(platform, component name, binary it lacks)]``: for each of ``platforms`` (FMI
+    2.0 platform folders the container declares), the components of
+    `container_components` without a binary for it. A container FMU runs on a platform
+    only where every component FMU it unpacks has one."""
+    missing = []
+    for platform in sorted(platforms):
+        for c in components:
+            folder = f"resources/{c['path']}/"
+            fmi3 = str(c.get("fmiMajorVersion", "2")) == "3"
+            folder_platform = FMI3_PLATFORMS.get(platform, platform) if fmi3 else platform
+            if folder_platform not in binary_platforms(names, c["modelIdentifier"], folder):
+                ext = LIBRARY_EXTENSIONS.get(platform, "")
+                missing.append((platform, str(c.get("name", c["path"])),
+                                f"{folder}binaries/{folder_platform}/{c['modelIdentifier']}{ext}"))
+    return missing

@@ -40,6 +40,7 @@ from cosim.errors import UsageError
 __all__ = [
     "SSD_FILE_NAME",
     "FMU_TYPE",
+    "NAMESPACES",
     "Connection",
     "Component",
     "System",
@@ -59,7 +60,8 @@ FMU_TYPE = "application/x-fmu-sharedlibrary"
 #: Prefix of the temporary folders that `open_system` unpacks ``.ssp`` archives into.
 TEMP_PREFIX = "mrsc_ssp_"
 
-_NS = {
+#: The XML namespaces of SSP 1.0 (prefixes ssc, ssd, ssv), for ``find`` and ``iterfind``.
+NAMESPACES = {
     "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
     "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
     "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
@@ -357,7 +359,7 @@ def _read(path: Path, root: Path, ssd_file: Path, archive: Optional[Path]) -> Sy
 
     # files the SSD references through parameter bindings, and every .ssv in resources/
     bound: Dict[str, Path] = {}
-    for b in ssd_root.iterfind(".//ssd:ParameterBinding[@source]", _NS):
+    for b in ssd_root.iterfind(".//ssd:ParameterBinding[@source]", NAMESPACES):
         source = b.get("source")
         file = _source_path(base, source)
         if file is None:
@@ -377,9 +379,9 @@ def _read(path: Path, root: Path, ssd_file: Path, archive: Optional[Path]) -> Sy
     if problems:
         raise SystemDescriptionError(path, problems)
 
-    system_el = ssd_root.find("ssd:System", _NS)
+    system_el = ssd_root.find("ssd:System", NAMESPACES)
     components = []
-    for element in system_el.iterfind("ssd:Elements/ssd:Component", _NS):
+    for element in system_el.iterfind("ssd:Elements/ssd:Component", NAMESPACES):
         fmu = _source_path(base, element.get("source"))
         if fmu is None:
             problems.append(Problem(element.get("name"), None, "component source "
@@ -387,10 +389,11 @@ def _read(path: Path, root: Path, ssd_file: Path, archive: Optional[Path]) -> Sy
             continue
         components.append(Component(element.get("name"), fmu))
 
-    inputs = tuple(c.get("name") for c in system_el.iterfind("ssd:Connectors/ssd:Connector", _NS)
+    inputs = tuple(c.get("name")
+                   for c in system_el.iterfind("ssd:Connectors/ssd:Connector", NAMESPACES)
                    if c.get("kind") == "input")
     connections = tuple(_connection(c) for c in
-                        system_el.iterfind("ssd:Connections/ssd:Connection", _NS))
+                        system_el.iterfind("ssd:Connections/ssd:Connection", NAMESPACES))
 
     parameter_sets: Dict[str, ParameterSet] = {}
     origin: Dict[str, str] = {}
@@ -429,7 +432,7 @@ def _read(path: Path, root: Path, ssd_file: Path, archive: Optional[Path]) -> Sy
         parameter_sets[name], origin[name], origin_file[name] = values, where, file
 
     default = None
-    for binding in system_el.iterfind("ssd:ParameterBindings/ssd:ParameterBinding", _NS):
+    for binding in system_el.iterfind("ssd:ParameterBindings/ssd:ParameterBinding", NAMESPACES):
         source = binding.get("source")
         if source:
             file = bound[source]
@@ -437,7 +440,7 @@ def _read(path: Path, root: Path, ssd_file: Path, archive: Optional[Path]) -> Sy
                 else []
         else:
             file = None
-            sets = binding.findall("ssd:ParameterValues/ssv:ParameterSet", _NS)
+            sets = binding.findall("ssd:ParameterValues/ssv:ParameterSet", NAMESPACES)
         for element in sets:
             ps = _ParameterSet.of(element)
             add(ps, _rel(file, root) if file is not None else f"{ssd_label} (inline)",
@@ -446,16 +449,17 @@ def _read(path: Path, root: Path, ssd_file: Path, archive: Optional[Path]) -> Sy
     # inline component-level bindings (what libcosim reads): one set per ParameterSet name,
     # the union over the components, names prefixed with the component
     by_component: Dict[str, ParameterSet] = {}
-    for element in ssd_root.iterfind("ssd:System/ssd:Elements/ssd:Component", _NS):
+    for element in ssd_root.iterfind("ssd:System/ssd:Elements/ssd:Component", NAMESPACES):
         for pset in element.iterfind("ssd:ParameterBindings/ssd:ParameterBinding/"
-                                     "ssd:ParameterValues/ssv:ParameterSet", _NS):
+                                     "ssd:ParameterValues/ssv:ParameterSet", NAMESPACES):
             values = by_component.setdefault(pset.get("name"), {})
-            for p in pset.iterfind("ssv:Parameters/ssv:Parameter", _NS):
-                type_ = next((t for t in _TYPES if p.find(f"ssv:{t}", _NS) is not None), None)
+            for p in pset.iterfind("ssv:Parameters/ssv:Parameter", NAMESPACES):
+                type_ = next((t for t in _TYPES if p.find(f"ssv:{t}", NAMESPACES) is not None),
+                             None)
                 if type_ is None:
                     continue
                 values[(element.get("name"), p.get("name"))] = _checked_value(
-                    type_, p.find(f"ssv:{type_}", _NS).get("value"),
+                    type_, p.find(f"ssv:{type_}", NAMESPACES).get("value"),
                     f"{element.get('name')}.{p.get('name')}",
                     f"{ssd_label} (component-level binding of {element.get('name')!r})",
                     problems, item_value)
@@ -488,7 +492,7 @@ def _connection(element) -> Connection:
     """An ``ssd:Connection`` with its ``ssc:LinearTransformation``, if any (the other
     transformations are refused by `_unsupported`)."""
     factor, offset = 1.0, 0.0
-    linear = element.find("ssc:LinearTransformation", _NS)
+    linear = element.find("ssc:LinearTransformation", NAMESPACES)
     if linear is not None:
         factor = float(linear.get("factor", "1.0"))
         offset = float(linear.get("offset", "0.0"))
@@ -503,8 +507,8 @@ _BASE_UNIT_EXPONENTS = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
 def _ssd_units(ssd_root) -> Dict[str, dict]:
     """``ssd:Units``: ``{name: {"kg": 0, ..., "factor": 1.0, "offset": 0.0}}``."""
     out = {}
-    for unit in ssd_root.iterfind("ssd:Units/ssc:Unit", _NS):
-        base = unit.find("ssc:BaseUnit", _NS)
+    for unit in ssd_root.iterfind("ssd:Units/ssc:Unit", NAMESPACES):
+        base = unit.find("ssc:BaseUnit", NAMESPACES)
         attrs = {} if base is None else base.attrib
         out[unit.get("name")] = {**{e: int(attrs.get(e, 0)) for e in _BASE_UNIT_EXPONENTS},
                                  "factor": float(attrs.get("factor", 1.0)),
@@ -515,14 +519,14 @@ def _ssd_units(ssd_root) -> Dict[str, dict]:
 def _connector_units(ssd_root) -> Dict[Optional[str], Dict[str, str]]:
     def units(element):
         out = {}
-        for c in element.iterfind("ssd:Connectors/ssd:Connector", _NS):
-            real = c.find("ssc:Real", _NS)
+        for c in element.iterfind("ssd:Connectors/ssd:Connector", NAMESPACES):
+            real = c.find("ssc:Real", NAMESPACES)
             if real is not None and real.get("unit"):
                 out[c.get("name")] = real.get("unit")
         return out
-    system = ssd_root.find("ssd:System", _NS)
+    system = ssd_root.find("ssd:System", NAMESPACES)
     declared = {None: units(system)}
-    for child in system.iterfind("ssd:Elements/ssd:Component", _NS):
+    for child in system.iterfind("ssd:Elements/ssd:Component", NAMESPACES):
         declared[child.get("name")] = units(child)
     return declared
 
@@ -547,7 +551,7 @@ class _ParameterSet:
     @classmethod
     def of(cls, element) -> "_ParameterSet":
         params = []
-        for p in element.iterfind("ssv:Parameters/ssv:Parameter", _NS):
+        for p in element.iterfind("ssv:Parameters/ssv:Parameter", NAMESPACES):
             typed = next((c for c in p if isinstance(c.tag, str)
                           and c.tag.split("}")[-1] in _SSV_TYPES), None)
             params.append(_Parameter(p.get("name"),
@@ -563,8 +567,8 @@ _SSV_TYPES = ("Real", "Integer", "Boolean", "String", "Enumeration", "Binary")
 def _unsupported(ssd_root, label: str) -> List[Problem]:
     """SSP constructs that are valid but that this master does not implement."""
     problems = []
-    system = ssd_root.find("ssd:System", _NS)
-    for child in system.iterfind("ssd:Elements/*", _NS):
+    system = ssd_root.find("ssd:System", NAMESPACES)
+    for child in system.iterfind("ssd:Elements/*", NAMESPACES):
         tag = child.tag.split("}")[1]
         name = child.get("name")
         if tag != "Component":
@@ -575,39 +579,39 @@ def _unsupported(ssd_root, label: str) -> List[Problem]:
         if kind != FMU_TYPE:
             problems.append(Problem(name, None, f"component type {kind!r} is not supported "
                                                 f"(only {FMU_TYPE!r})"))
-        for b in child.iterfind("ssd:ParameterBindings/ssd:ParameterBinding", _NS):
-            if b.get("source") is not None or b.find("ssd:ParameterValues", _NS) is None:
+        for b in child.iterfind("ssd:ParameterBindings/ssd:ParameterBinding", NAMESPACES):
+            if b.get("source") is not None or b.find("ssd:ParameterValues", NAMESPACES) is None:
                 problems.append(Problem(name, None, "component-level ParameterBindings are "
                                                     "supported inline only (ParameterValues "
                                                     "with a ParameterSet); bind files at the "
                                                     "system level with names "
                                                     "<component>.<variable>"))
-            if b.find("ssd:ParameterMapping", _NS) is not None or b.get("prefix"):
+            if b.find("ssd:ParameterMapping", NAMESPACES) is not None or b.get("prefix"):
                 problems.append(Problem(name, None, "component-level ParameterMapping and "
                                                     "prefix are not supported"))
-    for c in system.iterfind("ssd:Connectors/ssd:Connector", _NS):
+    for c in system.iterfind("ssd:Connectors/ssd:Connector", NAMESPACES):
         if c.get("kind") != "input":
             problems.append(Problem(None, c.get("name"), f"system connector of kind "
                                                          f"{c.get('kind')!r} is not supported "
                                                          "(only 'input')"))
-    for c in system.iterfind("ssd:Connections/ssd:Connection", _NS):
+    for c in system.iterfind("ssd:Connections/ssd:Connection", NAMESPACES):
         for child in c:
             tag = child.tag.split("}")[1] if isinstance(child.tag, str) else ""
             if tag not in ("Annotations", "LinearTransformation", ""):
                 problems.append(Problem(c.get("endElement"), c.get("endConnector"),
                                         f"connection transformation {tag} is not supported "
                                         "(only ssc:LinearTransformation, on Real connections)"))
-    bindings = system.findall("ssd:ParameterBindings/ssd:ParameterBinding", _NS)
+    bindings = system.findall("ssd:ParameterBindings/ssd:ParameterBinding", NAMESPACES)
     if len(bindings) > 1:
         problems.append(Problem(None, None, f"{label}: {len(bindings)} system-level "
                                             "ParameterBindings; one is supported"))
     for b in bindings:
-        if b.find("ssd:ParameterMapping", _NS) is not None:
+        if b.find("ssd:ParameterMapping", NAMESPACES) is not None:
             problems.append(Problem(None, None, f"{label}: ParameterMapping is not supported"))
         if b.get("prefix"):
             problems.append(Problem(None, None, f"{label}: ParameterBinding prefix "
                                                 f"{b.get('prefix')!r} is not supported"))
-    if system.find("ssd:SignalDictionaries", _NS) is not None:
+    if system.find("ssd:SignalDictionaries", NAMESPACES) is not None:
         problems.append(Problem(None, None, f"{label}: SignalDictionaries are not supported"))
     return problems
 
@@ -615,13 +619,13 @@ def _unsupported(ssd_root, label: str) -> List[Problem]:
 def _declared_connectors(ssd_root) -> Dict[Optional[str], Dict[str, tuple]]:
     def connectors(element):
         out = {}
-        for c in element.iterfind("ssd:Connectors/ssd:Connector", _NS):
-            type_ = next((t for t in _TYPES if c.find(f"ssc:{t}", _NS) is not None), None)
+        for c in element.iterfind("ssd:Connectors/ssd:Connector", NAMESPACES):
+            type_ = next((t for t in _TYPES if c.find(f"ssc:{t}", NAMESPACES) is not None), None)
             out[c.get("name")] = (c.get("kind"), type_)
         return out
-    system = ssd_root.find("ssd:System", _NS)
+    system = ssd_root.find("ssd:System", NAMESPACES)
     declared = {None: connectors(system)}
-    for child in system.iterfind("ssd:Elements/ssd:Component", _NS):
+    for child in system.iterfind("ssd:Elements/ssd:Component", NAMESPACES):
         declared[child.get("name")] = connectors(child)
     return declared
 
