@@ -282,7 +282,7 @@ def _identify_damper(_sources) -> str:
 
 
 def _severities(_sources) -> str:
-    from cosim.validate.core import severity_table
+    from cosim.validate import severity_table
     return severity_table()
 
 
@@ -358,7 +358,7 @@ def glance(doc: dict) -> str:
 
 BLOCKS = {b.name: b for b in (
     Block("variables", "mr-cosim variables", variables_markdown),
-    Block("validate-severities", "cosim.validate.core.severity_table()", _severities),
+    Block("validate-severities", "cosim.validate.severity_table()", _severities),
     Block("modes", "mr-cosim modes", _modes),
     Block("passive-covariance", "cosim.studies.damper_identification.stationary_covariance()",
           _passive_covariance),

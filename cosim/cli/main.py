@@ -79,7 +79,7 @@ def make_parser(between=None):
 #: The modules of the commands, in the order of ``mr-cosim --help``.
 _COMMAND_MODULES = tuple(f"cosim.{m}" for m in (
     "build.python_fmus", "cli.run", "studies.compare", "cli.plot", "studies.modes",
-    "studies.damper_loops", "studies.damper_identification", "validate.core", "cli.sweep",
+    "studies.damper_loops", "studies.damper_identification", "cli.validate", "cli.sweep",
     "studies.bench", "build.export", "studies.twins", "cli.docs", "studies.inverse"))
 
 

@@ -1,7 +1,7 @@
-"""``python -m cosim.validate FMU...``: the validator's own command line."""
+"""``python -m cosim.validate FMU...``: the validator's own command line (`cosim.cli.validate`)."""
 import sys
 
-from cosim.validate.core import main
+from cosim.cli.validate import main
 
 if __name__ == "__main__":
     sys.exit(main())

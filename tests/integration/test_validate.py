@@ -23,9 +23,10 @@ from pathlib import Path
 import fmpy
 import pytest
 
-from cosim.validate.core import (BEHAVIOUR_CHECKS, DERIVED_CHECKS, FMU_CHECKS, SEVERITIES,
-                            SSP_CHECKS, STATIC_CHECKS, Experiment, add_parser, format_file,
-                            junit_xml, severity_table, validate)
+from cosim.cli.validate import add_parser
+from cosim.validate import (BEHAVIOUR_CHECKS, DERIVED_CHECKS, FMU_CHECKS, SEVERITIES, SSP_CHECKS,
+                            STATIC_CHECKS, Experiment, format_file, junit_xml, severity_table,
+                            validate)
 
 pytestmark = [pytest.mark.fmu, pytest.mark.subprocess]
 
@@ -46,7 +47,7 @@ def _env(tmpdir: Path) -> dict:
 
 
 def _cli(*args, tmpdir: Path, timeout=300):
-    """``python -m cosim.validate.core ARGS`` (what ``mr-cosim validate`` runs)."""
+    """``python -m cosim.validate ARGS`` (what ``mr-cosim validate`` runs)."""
     tmpdir.mkdir(parents=True, exist_ok=True)
     return subprocess.run([sys.executable, "-m", "cosim.validate", *map(str, args)],
                           capture_output=True, text=True, env=_env(tmpdir), cwd=ROOT,
@@ -182,7 +183,7 @@ def test_the_readme_severity_table_is_the_one_the_code_has():
     section = readme.split("<!-- validate-severities:begin -->")[1].split(
         "<!-- validate-severities:end -->")[0]
     assert section.strip() == severity_table().strip(), \
-        "paste cosim.validate.core.severity_table() into the README"
+        "paste cosim.validate.severity_table() into the README"
 
 
 # --------------------------------------------------------------------------- our FMUs
@@ -1248,7 +1249,7 @@ def test_strict_passes_fmus_without_units(typed_echo_fmu, python_foreign_fmus, t
 
 
 def _cli_in(folder: Path, *args, timeout=300):
-    """``python -m cosim.validate.core ARGS`` run in ``folder`` (relative paths are its)."""
+    """``python -m cosim.validate ARGS`` run in ``folder`` (relative paths are its)."""
     return subprocess.run([sys.executable, "-m", "cosim.validate", *map(str, args)],
                           capture_output=True, text=True, env=_env(folder / "tmp"),
                           cwd=folder, timeout=timeout)
@@ -1310,7 +1311,7 @@ def test_a_read_only_junit_target_is_refused_before_the_run(typed_echo_fmu, tmp_
 
 def test_no_temporary_folder_is_the_checkers_failure(typed_echo_fmu, tmp_path, monkeypatch,
                                                      capsys):
-    from cosim.validate.core import main
+    from cosim.cli.validate import main
     missing = tmp_path / "no such folder"
     monkeypatch.setattr(tempfile, "tempdir", str(missing))
     assert main(["--steps", "2", str(typed_echo_fmu)]) == 3
