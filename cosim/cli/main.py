@@ -79,7 +79,7 @@ def make_parser(between=None):
 #: The modules of the commands, in the order of ``mr-cosim --help``.
 _COMMAND_MODULES = tuple(f"cosim.{m}" for m in (
     "build.python_fmus", "cli.run", "cli.compare", "cli.plot", "cli.modes",
-    "cli.damper_loops", "cli.identify_damper", "validate.core", "cli.sweep",
+    "cli.damper_loops", "cli.identify_damper", "cli.validate", "cli.sweep",
     "cli.bench", "build.export", "cli.twins", "cli.docs", "cli.inverse"))
 
 
