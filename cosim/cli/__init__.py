@@ -23,5 +23,5 @@ outside this package (but ``__main__`` modules) imports it. The console script i
 ===================  =====================================================================
 
 The commands ``build``, ``validate`` and ``export-system`` are registered from their own
-layers' modules (`cosim.build.python_fmus`, `cosim.validate.core`, `cosim.build.export`).
+layers' modules (`cosim.build.python_fmus`, `cosim.validation.core`, `cosim.build.export`).
 """

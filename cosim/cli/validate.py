@@ -1,5 +1,5 @@
-"""``mr-cosim validate PATH...`` and ``python -m cosim.validate PATH...``: the options, the
-output and the exit codes of the validator (`cosim.validate`). One reason to change: the
+"""``mr-cosim validate PATH...`` and ``python -m cosim.validation PATH...``: the options, the
+output and the exit codes of the validator (`cosim.validation`). One reason to change: the
 validator's command line.
 """
 from __future__ import annotations
@@ -11,7 +11,7 @@ from pathlib import Path
 from typing import List
 
 from cosim.errors import UsageError
-from cosim.validate import (DEFAULT_FILE_TIMEOUT, DEFAULT_STEP, DEFAULT_STOP, DEFAULT_TIMEOUT,
+from cosim.validation import (DEFAULT_FILE_TIMEOUT, DEFAULT_STEP, DEFAULT_STOP, DEFAULT_TIMEOUT,
                             Experiment, ToolError, format_file, format_summary, validate,
                             write_junit)
 
@@ -148,7 +148,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
-    """``python -m cosim.validate PATH...`` (the same as ``mr-cosim validate``)."""
+    """``python -m cosim.validation PATH...`` (the same as ``mr-cosim validate``)."""
     from cosim.engine.lifecycle import Interrupted, deferred_signals, exit_code
     parser = _configure(argparse.ArgumentParser(prog="mr-cosim validate"))
     args = parser.parse_args(argv)

@@ -279,7 +279,7 @@ def _identify_damper(_sources) -> str:
 
 
 def _severities(_sources) -> str:
-    from cosim.validate import severity_table
+    from cosim.validation import severity_table
     return severity_table()
 
 
@@ -356,7 +356,7 @@ def glance(doc: dict) -> str:
 
 BLOCKS = {b.name: b for b in (
     Block("variables", "mr-cosim variables", variables_markdown),
-    Block("validate-severities", "cosim.validate.severity_table()", _severities),
+    Block("validate-severities", "cosim.validation.severity_table()", _severities),
     Block("modes", "mr-cosim modes", _modes),
     Block("passive-covariance", "cosim.studies.damper_identification.stationary_covariance()",
           _passive_covariance),

@@ -550,7 +550,7 @@ def test_the_native_container_passes_our_compliance_checker_strictly(native_cont
     FMI 2.0.4 section 2.2.7) on every variable and logs in categories it does not declare
     (section 2.1.5); the export corrects both, so the checker finds no error and no
     warning."""
-    from cosim.validate import Experiment, validate
+    from cosim.validation import Experiment, validate
     from xml.etree import ElementTree as ET
     with zipfile.ZipFile(native_container) as z:
         root = ET.fromstring(z.read("modelDescription.xml"))

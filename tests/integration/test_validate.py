@@ -24,7 +24,7 @@ import fmpy
 import pytest
 
 from cosim.cli.validate import add_parser
-from cosim.validate import (BEHAVIOUR_CHECKS, DERIVED_CHECKS, FMU_CHECKS, SEVERITIES, SSP_CHECKS,
+from cosim.validation import (BEHAVIOUR_CHECKS, DERIVED_CHECKS, FMU_CHECKS, SEVERITIES, SSP_CHECKS,
                             STATIC_CHECKS, Experiment, format_file, junit_xml, severity_table,
                             validate)
 
@@ -47,9 +47,9 @@ def _env(tmpdir: Path) -> dict:
 
 
 def _cli(*args, tmpdir: Path, timeout=300):
-    """``python -m cosim.validate ARGS`` (what ``mr-cosim validate`` runs)."""
+    """``python -m cosim.validation ARGS`` (what ``mr-cosim validate`` runs)."""
     tmpdir.mkdir(parents=True, exist_ok=True)
-    return subprocess.run([sys.executable, "-m", "cosim.validate", *map(str, args)],
+    return subprocess.run([sys.executable, "-m", "cosim.validation", *map(str, args)],
                           capture_output=True, text=True, env=_env(tmpdir), cwd=ROOT,
                           timeout=timeout)
 
@@ -183,7 +183,7 @@ def test_the_readme_severity_table_is_the_one_the_code_has():
     section = readme.split("<!-- validate-severities:begin -->")[1].split(
         "<!-- validate-severities:end -->")[0]
     assert section.strip() == severity_table().strip(), \
-        "paste cosim.validate.severity_table() into the README"
+        "paste cosim.validation.severity_table() into the README"
 
 
 # --------------------------------------------------------------------------- our FMUs
@@ -1249,8 +1249,8 @@ def test_strict_passes_fmus_without_units(typed_echo_fmu, python_foreign_fmus, t
 
 
 def _cli_in(folder: Path, *args, timeout=300):
-    """``python -m cosim.validate ARGS`` run in ``folder`` (relative paths are its)."""
-    return subprocess.run([sys.executable, "-m", "cosim.validate", *map(str, args)],
+    """``python -m cosim.validation ARGS`` run in ``folder`` (relative paths are its)."""
+    return subprocess.run([sys.executable, "-m", "cosim.validation", *map(str, args)],
                           capture_output=True, text=True, env=_env(folder / "tmp"),
                           cwd=folder, timeout=timeout)
 

@@ -1,5 +1,5 @@
 """The behavioural checks the child makes, group by group (`RUNNERS`, one function per group
-of `cosim.validate.catalogue.GROUPS`): the lifecycle with the simulation, the FMU state,
+of `cosim.validation.catalogue.GROUPS`): the lifecycle with the simulation, the FMU state,
 two instances, determinism, and the probes of calls the importer may not make. One reason
 to change: what the FMU is asked to do and how its answers are judged.
 """
@@ -11,10 +11,10 @@ import os
 from contextlib import contextmanager
 from typing import Callable, Dict, List, Optional, Sequence
 
-from cosim.validate.catalogue import GROUPS
-from cosim.validate.child_fmu import (CheckFailed, Context, FATAL, Instance, Skipped, WARNING,
+from cosim.validation.catalogue import GROUPS
+from cosim.validation.child_fmu import (CheckFailed, Context, FATAL, Instance, Skipped, WARNING,
                                       clip, fmt_g, status_name)
-from cosim.validate.child_protocol import emit
+from cosim.validation.child_protocol import emit
 
 
 #: Every function of FMI 2.0 for Co-Simulation (FMI 2.0.4 headers/fmi2Functions.h).

@@ -1,7 +1,7 @@
 """The report for people and for CI: one file's table (`format_file`), the final line
 (`format_summary`), JUnit XML (`junit_xml`, `write_junit`) and the table of every check
 (`severity_table`, the one in docs/validate.md). The JSON report is the report itself
-(`cosim.validate.validate`'s return value). One reason to change: how a report is shown.
+(`cosim.validation.validate`'s return value). One reason to change: how a report is shown.
 """
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import collections
 from pathlib import Path
 from xml.sax.saxutils import escape as _xml_escape, quoteattr as _xml_attr
 
-from cosim.validate.catalogue import FMU_OF_SSP, SEVERITIES
+from cosim.validation.catalogue import FMU_OF_SSP, SEVERITIES
 
 
 _RESULT = {("pass", "error"): "pass", ("pass", "warning"): "pass", ("pass", "info"): "info",

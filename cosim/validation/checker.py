@@ -13,13 +13,13 @@ from pathlib import Path
 from typing import Callable, Dict, Iterable, List, Optional
 
 from cosim.errors import UsageError
-from cosim.validate.behaviour import behaviour_checks, derived_checks, temporary_folder
-from cosim.validate.catalogue import BEHAVIOUR_CHECKS, DERIVED_CHECKS, SSP_CHECKS
-from cosim.validate.experiment import Experiment, make_plan, read_input_file
-from cosim.validate.records import Checks, file_entry, listing
-from cosim.validate.reports import summary
-from cosim.validate.ssp_checks import ssp_checks
-from cosim.validate.static import static_checks
+from cosim.validation.behaviour import behaviour_checks, derived_checks, temporary_folder
+from cosim.validation.catalogue import BEHAVIOUR_CHECKS, DERIVED_CHECKS, SSP_CHECKS
+from cosim.validation.experiment import Experiment, make_plan, read_input_file
+from cosim.validation.records import Checks, file_entry, listing
+from cosim.validation.reports import summary
+from cosim.validation.ssp_checks import ssp_checks
+from cosim.validation.static import static_checks
 
 
 DEFAULT_TIMEOUT = 60.0          # s per check

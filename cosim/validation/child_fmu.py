@@ -24,7 +24,7 @@ import math
 import os
 from typing import Callable, Dict, List, Optional, Sequence, Tuple
 
-from cosim.validate.child_protocol import emit, report_logger
+from cosim.validation.child_protocol import emit, report_logger
 
 
 OK, WARNING, DISCARD, ERROR, FATAL = 0, 1, 2, 3, 4

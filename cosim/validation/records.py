@@ -8,7 +8,7 @@ import time
 from typing import Callable, Iterable, List, Tuple
 
 from cosim.errors import MrCosimError
-from cosim.validate.catalogue import FMU_OF_SSP, SEVERITIES
+from cosim.validation.catalogue import FMU_OF_SSP, SEVERITIES
 
 
 # UsageError (cosim.errors): bad command-line input, a missing path, one that is neither

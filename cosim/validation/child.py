@@ -1,11 +1,11 @@
 """The behavioural half of ``mr-cosim validate``: drives one FMU in a child process.
 
-`cosim.validate.behaviour` starts ``python -m cosim.validate.child FMU --workdir DIR --plan
+`cosim.validation.behaviour` starts ``python -m cosim.validation.child FMU --workdir DIR --plan
 PLAN --groups ...`` once per FMU (again after a crash or an fmi2Fatal, for the groups not
 yet run), so that an FMU that crashes or hangs takes down this process only. The child
 extracts the FMU into ``DIR`` (the parent removes it, also after a crash), runs the groups
-of checks (`cosim.validate.child_checks`) and writes one JSON object per line to its
-standard output (`cosim.validate.child_protocol`). One reason to change: how the child
+of checks (`cosim.validation.child_checks`) and writes one JSON object per line to its
+standard output (`cosim.validation.child_protocol`). One reason to change: how the child
 process starts and ends.
 """
 from __future__ import annotations
@@ -15,13 +15,13 @@ import json
 import os
 import sys
 
-from cosim.validate.child_checks import Group, RUNNERS
-from cosim.validate.child_fmu import Context, open_logger, take_logged
-from cosim.validate.child_protocol import emit, flush_stream, open_stream
+from cosim.validation.child_checks import Group, RUNNERS
+from cosim.validation.child_fmu import Context, open_logger, take_logged
+from cosim.validation.child_protocol import emit, flush_stream, open_stream
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="python -m cosim.validate.child")
+    p = argparse.ArgumentParser(prog="python -m cosim.validation.child")
     p.add_argument("fmu")
     p.add_argument("--workdir", required=True)
     p.add_argument("--plan", required=True, help="the plan, a JSON file")

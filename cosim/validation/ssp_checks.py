@@ -11,10 +11,10 @@ from pathlib import Path
 from typing import Dict, List, Optional, Tuple
 
 from cosim.engine.system import FMU_TYPE, NAMESPACES, _did_you_mean
-from cosim.validate.catalogue import SSP_CHECKS
-from cosim.validate.model import Model, Var, as_float, local_name, read_fmu_model, unit_of
-from cosim.validate.records import Checks, listing
-from cosim.validate.ssp_documents import (Component, SSP_TYPES, SspDoc, connector_type, dotted,
+from cosim.validation.catalogue import SSP_CHECKS
+from cosim.validation.model import Model, Var, as_float, local_name, read_fmu_model, unit_of
+from cosim.validation.records import Checks, listing
+from cosim.validation.ssp_documents import (Component, SSP_TYPES, SspDoc, connector_type, dotted,
                                           fmu_unit, resolve_source, ssd_files, ssp_tree, ssp_units,
                                           walk_systems)
 

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 from typing import List, Optional, Tuple
 
-from cosim.validate.model import Model, Unknown, Var, as_int
+from cosim.validation.model import Model, Unknown, Var, as_int
 
 
 def _states(m: Model) -> List[Var]:

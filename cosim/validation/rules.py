@@ -10,8 +10,8 @@ import math
 import re
 from typing import Dict, List, Optional
 
-from cosim.validate.experiment import DEFAULT_STEP, DEFAULT_STOP
-from cosim.validate.model import ALLOWED_INITIAL, Model, Var, as_float, as_int, unit_of
+from cosim.validation.experiment import DEFAULT_STEP, DEFAULT_STOP
+from cosim.validation.model import ALLOWED_INITIAL, Model, Var, as_float, as_int, unit_of
 
 
 #: why a combination is not allowed (§2.2.7, the notes (a) to (e))

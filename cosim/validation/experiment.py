@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import List, Optional
 
 from cosim.errors import UsageError
-from cosim.validate.model import Model, as_float
+from cosim.validation.model import Model, as_float
 
 
 DEFAULT_STOP = 1.0              # s after startTime, where DefaultExperiment has no stopTime

@@ -12,8 +12,8 @@ from typing import Dict, List, Optional, Tuple
 from urllib.parse import unquote, urlparse
 
 from cosim.engine.system import NAMESPACES
-from cosim.validate.model import BASE_UNITS, Model, Var, as_float, as_int, unit_of
-from cosim.validate.schemas import ssp_schema
+from cosim.validation.model import BASE_UNITS, Model, Var, as_float, as_int, unit_of
+from cosim.validation.schemas import ssp_schema
 
 
 SSP_TYPES = ("Real", "Integer", "Boolean", "String", "Enumeration", "Binary")

@@ -17,7 +17,7 @@ severity error failed (``strict``: and no warning). `SEVERITIES` lists every che
 
 For an FMU, first what can be read without loading its binary (the model description
 checks cover what the FMU Compliance Checker's XML parser, FMI Library 2.0.3, rejects,
-and more), then, in a child process (`cosim.validate.child`), the FMU at work: the
+and more), then, in a child process (`cosim.validation.child`), the FMU at work: the
 default experiment from ``startTime`` to ``stopTime`` with its ``stepSize`` (1 s and
 1 ms where it has none), as the FMU Compliance Checker simulates, plus the state,
 reset, instance and probing checks. A crash of the FMU or a hang becomes a failed check;
@@ -29,7 +29,7 @@ references, listed as a file of its own (``<ssp>!/<path in the SSP>``).
 
 Python::
 
-    from cosim.validate import validate
+    from cosim.validation import validate
     report = validate(["fmus/FullVehicle.ssp", "other.fmu"], strict=False)
     report["passed"], report["files"][0]["checks"]
 
@@ -58,13 +58,13 @@ The modules, one reason to change each:
 ``ssp_checks``      the SSP 1.0 checks, one function each
 ``checker``         `validate`, `check_fmu`, `check_ssp`: which checks each file gets
 ``reports``         the report as text and JUnit XML, the table of every check
-``child``           the child process (``python -m cosim.validate.child``): start and end
+``child``           the child process (``python -m cosim.validation.child``): start and end
 ``child_protocol``  the JSON lines the child writes to the parent
 ``child_fmu``       the FMU in the child through fmpy: the plan, instances, the logger
 ``child_checks``    the behavioural checks, group by group
 ==================  ======================================================================
 
-The command line (``mr-cosim validate``, ``python -m cosim.validate``) is
+The command line (``mr-cosim validate``, ``python -m cosim.validation``) is
 `cosim.cli.validate`.
 """
 from cosim.errors import UsageError
@@ -87,7 +87,7 @@ __all__ = ["UsageError", *_EXPORTS]
 
 def __getattr__(name: str):
     """A public name, imported when it is first asked for: the child process (``python -m
-    cosim.validate.child``) imports this package too, and needs none of them."""
+    cosim.validation.child``) imports this package too, and needs none of them."""
     module = _EXPORTS.get(name)
     if module is None:
         raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -1,6 +1,6 @@
 """An FMU's checks that need no binary, in the order of the report: the archive, the schema,
-the co-simulation interface, the rules of `cosim.validate.rules` and
-`cosim.validate.structure`, the implementation and platforms (a container FMU's
+the co-simulation interface, the rules of `cosim.validation.rules` and
+`cosim.validation.structure`, the implementation and platforms (a container FMU's
 components too), the capabilities, a binary for this machine. One reason to change: which
 static checks an FMU gets, in which order, and when the rest is skipped.
 """
@@ -11,15 +11,15 @@ import zipfile
 from pathlib import Path
 from typing import Dict, List, Tuple
 
-from cosim.validate.catalogue import STATIC_CHECKS
-from cosim.validate.model import Model, parse_model
-from cosim.validate.records import Checks, listing
-from cosim.validate.rules import (check_causality, check_display_units, check_experiment,
+from cosim.validation.catalogue import STATIC_CHECKS
+from cosim.validation.model import Model, parse_model
+from cosim.validation.records import Checks, listing
+from cosim.validation.rules import (check_causality, check_display_units, check_experiment,
                                   check_missing_units, check_model_identifier, check_names,
                                   check_ranges, check_starts, check_types, check_units,
                                   check_value_references)
-from cosim.validate.schemas import fmi2_schema
-from cosim.validate.structure import (check_derivatives, check_initial_unknowns,
+from cosim.validation.schemas import fmi2_schema
+from cosim.validation.structure import (check_derivatives, check_initial_unknowns,
                                       check_initial_unknowns_complete, check_model_structure,
                                       check_parameter_dependencies)
 

@@ -1,4 +1,4 @@
-"""The behavioural checks, parent side: start the child process (`cosim.validate.child`) in
+"""The behavioural checks, parent side: start the child process (`cosim.validation.child`) in
 a temporary folder of its own, read its protocol, turn a crash, a hang or fmi2Fatal into a
 failed check and run the groups left in a new child; then the checks derived from what the
 children saw (`derived_checks`). One reason to change: how the parent drives the child.
@@ -18,9 +18,9 @@ import time
 from pathlib import Path
 from typing import Callable, Dict, List, Optional, Tuple
 
-from cosim.validate.catalogue import BEHAVIOUR_CHECKS, GROUPS, MULTI_INSTANCE_GROUPS, PROBE_GROUPS
-from cosim.validate.model import Model
-from cosim.validate.records import Checks, ToolError, check_result, listing
+from cosim.validation.catalogue import BEHAVIOUR_CHECKS, GROUPS, MULTI_INSTANCE_GROUPS, PROBE_GROUPS
+from cosim.validation.model import Model
+from cosim.validation.records import Checks, ToolError, check_result, listing
 
 
 #: Prefix of the temporary folders the child processes extract FMUs into.
@@ -96,7 +96,7 @@ def _run_child(fmu: Path, groups: List[str], plan: dict, timeout: float,
     try:
         plan_file = Path(workdir) / "plan.json"
         plan_file.write_text(json.dumps(plan), encoding="utf-8")
-        cmd = [sys.executable, "-m", "cosim.validate.child", str(fmu.resolve()),
+        cmd = [sys.executable, "-m", "cosim.validation.child", str(fmu.resolve()),
                "--workdir", workdir, "--plan", str(plan_file), "--groups", ",".join(groups)]
         proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
                                 stderr=subprocess.PIPE, cwd=workdir, env=_child_env(),
