@@ -86,7 +86,7 @@ from collections import defaultdict
 from pathlib import Path
 from typing import Dict, List, Optional, Sequence, Tuple
 
-from cosim.car.experiment import DEFAULT_SYSTEM
+from cosim.car.constants import DEFAULT_SYSTEM
 from cosim.errors import UsageError
 from cosim.engine.lifecycle import temporary_directory
 

@@ -71,6 +71,8 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
+from cosim.car.constants import CORNERS
+
 INF = math.inf
 _Q_BUTTERWORTH = 1.0 / math.sqrt(2.0)
 
@@ -364,7 +366,6 @@ def comfort_reactions(a_w: float) -> list:
 
 
 # --------------------------------------------------------------------------- the car
-from cosim.car.experiment import CORNERS  # noqa: E402  (the car's corners, defined once)
 
 #: What :func:`metrics` evaluates: (name stem, signal, weighting, translational?).
 SIGNALS = (

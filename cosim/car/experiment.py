@@ -7,50 +7,21 @@
     result.metrics["body_acc_rms"], result.units["body_acc_rms"], result.data()["vehicle.a_g"]
 
 What makes a system of FMUs the car is defined here, once: its corners and component
-names, the Gauss-Seidel order, what a run records by default, how a road feeds the
-system's inputs (``road_FL`` ... ``road_RR``), and the paper's metrics and the ISO 2631-1
+names, the Gauss-Seidel order and what a run records by default (in
+:mod:`cosim.car.constants`), how a road feeds the system's inputs (``road_FL`` ... ``road_RR``), and the paper's metrics and the ISO 2631-1
 comfort figures as observers of the run (:class:`cosim.car.metrics.MetricsObserver`,
 :class:`cosim.car.comfort.ComfortObserver`). :func:`run` is a thin call on
 :class:`cosim.engine.execution.Execution`, which knows none of it.
 """
 from __future__ import annotations
 
-from pathlib import Path
 from typing import Optional
 
 import numpy as np
 
-#: The corners, in the order of every per-corner quantity: front left, front right, rear
-#: left, rear right.
-CORNERS = ("FL", "FR", "RL", "RR")
-DAMPERS = tuple(f"damper_{c}" for c in CORNERS)
-#: The car's components, as the SSP system names them.
-COMPONENTS = ("vehicle",) + DAMPERS + ("controller",)
-#: The system's inputs a road feeds, one per corner.
-TRACK_COLUMNS = tuple(f"road_{c}" for c in CORNERS)
-DEFAULT_SYSTEM = Path("fmus") / "FullVehicle.ssp"
-#: Gauss-Seidel order: the plant steps on the damper forces of t_k, the controller samples
-#: the plant at t_{k+1}, the dampers give the forces of t_{k+1} (see cosim.engine.algorithm).
-DEFAULT_ORDER = ("vehicle", "controller") + DAMPERS
-#: What the paper's evaluation needs, recorded by default.
-DEFAULT_RECORD = (
-    TRACK_COLUMNS
-    + tuple(f"vehicle.{n}" for n in ("z_g", "theta", "phi", "a_g", "alpha_theta", "alpha_phi"))
-    + tuple(f"vehicle.{k}_{c}" for k in ("defl", "defl_rate", "tyre_load_dyn") for c in CORNERS)
-    + tuple(f"damper_{c}.{k}" for k in ("F", "I_eff") for c in CORNERS)
-    + tuple(f"controller.I_cmd_{c}" for c in CORNERS)
-)
-
-#: Convenience names of a sweep (``mr-cosim sweep --set alpha=...``) -> the
-#: ``component.variable`` parameters they set.
-SWEEP_ALIASES = {
-    "alpha": ("controller.alpha",),
-    "strategy": ("controller.strategy",),
-    "i_max": ("controller.i_max",) + tuple(f"damper_{c}.i_max" for c in CORNERS),
-}
-#: The aliases that are only another name for one parameter: a sweep's spec uses the long
-#: name.
-SWEEP_RENAME = {"alpha": "controller.alpha", "strategy": "controller.strategy"}
+from cosim.car.comfort import SIGNALS as COMFORT_SIGNALS, ComfortObserver
+from cosim.car.constants import DEFAULT_ORDER, DEFAULT_RECORD, DEFAULT_SYSTEM, TRACK_COLUMNS
+from cosim.car.metrics import METRICS, MetricsObserver
 
 
 class RoadInputs:
@@ -120,14 +91,14 @@ def run(system=DEFAULT_SYSTEM, scenario: Optional[str] = "combined", road=None,
     algorithm : "gauss-seidel" or "jacobi"
     out_dir : path or None
         Where ``timeseries.csv`` and ``summary.json`` go; None keeps the rows in memory.
-    record : sequence of "component.variable" names, default :data:`DEFAULT_RECORD`
+    record : sequence of "component.variable" names, default :data:`cosim.car.constants.DEFAULT_RECORD`
         (those of its names that the system has).
     output_interval : float, default ``step``
         Recording interval [s], a whole number of steps.
     parameters : dict, optional
         Overrides on top of the scenario, ``{"controller.alpha": 0.6, ...}``; an
         Enumeration takes its item's name or value.
-    order : sequence of component names, default :data:`DEFAULT_ORDER`
+    order : sequence of component names, default :data:`cosim.car.constants.DEFAULT_ORDER`
         Gauss-Seidel order; components not named step after, in the SSD's order.
     progress : bool or None
         Progress bar; None: only on an interactive terminal.
@@ -159,8 +130,6 @@ def run_on(execution, *, scenario: Optional[str] = "combined", road=None, record
            progress: Optional[bool] = None, timed: bool = False):
     """:func:`run` on a system already read (:class:`cosim.engine.execution.Execution`): the car's
     defaults, its road and its metrics on the generic run."""
-    from cosim.car.comfort import SIGNALS as COMFORT_SIGNALS, ComfortObserver
-    from cosim.car.metrics import METRICS, MetricsObserver
     ex = execution
     wanted = ex.present(DEFAULT_RECORD) if record is None else record
     metrics = [m for m in METRICS if ex.has(m.signal)]

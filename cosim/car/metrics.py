@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from cosim.car.experiment import CORNERS
+from cosim.car.constants import CORNERS
 
 
 @dataclass(frozen=True)

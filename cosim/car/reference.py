@@ -91,7 +91,7 @@ from scipy.optimize import brentq
 
 from controller_fmu import control_laws as laws
 from controller_fmu import observer as obs
-from cosim.car.experiment import COMPONENTS, CORNERS, DAMPERS, DEFAULT_RECORD
+from cosim.car.constants import COMPONENTS, CORNERS, DAMPERS, DEFAULT_RECORD
 from cosim.errors import UsageError
 from cosim.car.metrics import METRICS, metrics_from_series
 from cosim.engine.params import positive
@@ -254,7 +254,7 @@ def resolve_parameters(scenario, parameters: Optional[Mapping] = None,
         must not disagree).
     system : path, optional
         The SSP whose parameter sets a scenario name refers to (default
-        :data:`cosim.car.experiment.DEFAULT_SYSTEM`, ``fmus/FullVehicle.ssp``).
+        :data:`cosim.car.constants.DEFAULT_SYSTEM`, ``fmus/FullVehicle.ssp``).
 
     Raises
     ------
@@ -265,9 +265,9 @@ def resolve_parameters(scenario, parameters: Optional[Mapping] = None,
     if scenario is None:
         base = {}
     elif isinstance(scenario, str):
-        from cosim.car import experiment as car
+        from cosim.car import constants
         from cosim.engine.execution import system_parameters
-        base = system_parameters(car.DEFAULT_SYSTEM if system is None else system, scenario,
+        base = system_parameters(constants.DEFAULT_SYSTEM if system is None else system, scenario,
                                  parameters)
     elif isinstance(scenario, Mapping):
         base = scenario

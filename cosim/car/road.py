@@ -48,7 +48,7 @@ from typing import Mapping, Optional, Union
 
 import numpy as np
 
-from cosim.car.experiment import CORNERS, TRACK_COLUMNS
+from cosim.car.constants import CORNERS, TRACK_COLUMNS
 from cosim.errors import UsageError
 from cosim.engine.params import positive
 
@@ -74,7 +74,7 @@ __all__ = [
 ]
 
 # Corner order of every 4-vector and of the columns of `RoadProfile.tracks`, and the CSV
-# column names of the four tracks: cosim.car.experiment.CORNERS and cosim.car.experiment.TRACK_COLUMNS.
+# column names of the four tracks: cosim.car.constants.CORNERS and cosim.car.constants.TRACK_COLUMNS.
 #: CSV column names of a two-track (left/right) measured profile.
 SIDE_COLUMNS = ("road_left", "road_right")
 

@@ -12,7 +12,7 @@ from typing import Optional
 
 import numpy as np
 
-from cosim.car.experiment import TRACK_COLUMNS
+from cosim.car.constants import TRACK_COLUMNS
 from cosim.errors import UsageError
 from cosim.car.road import (_KMH_PER_MPS, DEFAULT_WHEELBASE, SIDE_COLUMNS, PathLike, RoadProfile,
                         _delayed)

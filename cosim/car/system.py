@@ -44,7 +44,7 @@ import zipfile
 from pathlib import Path
 from typing import Dict, Optional, Tuple
 
-from cosim.car.experiment import CORNERS
+from cosim.car.constants import CORNERS
 from cosim.engine.system import (FMU_TYPE, SSD_FILE_NAME, Component, Connection, System,
                           SystemDescriptionError, check_system)
 

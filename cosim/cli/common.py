@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from cosim.car.experiment import DEFAULT_SYSTEM  # noqa: F401  (what --system defaults to)
+from cosim.car.constants import DEFAULT_SYSTEM  # noqa: F401  (what --system defaults to)
 from cosim.errors import UsageError
 
 DEFAULT_FMU_DIR = DEFAULT_SYSTEM.parent

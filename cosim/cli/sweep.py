@@ -9,7 +9,7 @@ import sys
 from pathlib import Path
 from typing import Dict
 
-from cosim.car.experiment import DEFAULT_SYSTEM
+from cosim.car.constants import DEFAULT_SYSTEM
 from cosim.cli.common import split_assignment
 from cosim.errors import UsageError
 from cosim.engine.lifecycle import Interrupted

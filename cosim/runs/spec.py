@@ -43,7 +43,7 @@ from typing import Dict, List, Optional, Sequence
 
 import numpy as np
 
-from cosim.car.experiment import CORNERS, SWEEP_ALIASES, SWEEP_RENAME
+from cosim.car.constants import CORNERS, SWEEP_ALIASES, SWEEP_RENAME
 from cosim.car.comfort import HEADLINE as COMFORT_HEADLINE
 from cosim.errors import UsageError
 from cosim.car.metrics import METRICS

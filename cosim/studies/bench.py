@@ -453,7 +453,7 @@ def add_parser(subparsers) -> None:
                                           "recorded run, reading a large road CSV, and sweep "
                                           "throughput; each beside its target. Run it on a "
                                           "quiet machine.")
-    from cosim.car.experiment import DEFAULT_SYSTEM
+    from cosim.car.constants import DEFAULT_SYSTEM
     p.add_argument("--system", default=str(DEFAULT_SYSTEM),
                    help="SSP file (default: fmus/FullVehicle.ssp)")
     p.add_argument("--duration", type=float, default=20.0,

@@ -22,7 +22,8 @@ from typing import Dict, Optional
 import numpy as np
 
 from cosim.errors import UsageError
-from cosim.car.system import CONTROLLER_SIGNALS, CORNERS
+from cosim.car.constants import CORNERS
+from cosim.car.system import CONTROLLER_SIGNALS
 
 NAMES = ("VehiclePlant", "MRDamper", "SuspensionController", "RoadPlayback")
 METRICS = ("body_acc_rms", "pitch_acc_rms", "roll_acc_rms", "tyre_load_rms")

@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from cosim.engine.algorithm import CosimError
-from cosim.car.experiment import DEFAULT_RECORD, run
+from cosim.car.constants import DEFAULT_RECORD
+from cosim.car.experiment import run
 from cosim.car.road import generate_road
 
 pytestmark = pytest.mark.fmu

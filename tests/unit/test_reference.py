@@ -28,9 +28,9 @@ VEHICLE = [f"vehicle.{n}" for n in vehicle.OUTPUT_NAMES]
 def scenarios_of_the_built_system(system_ssp):
     """A scenario name is read from the system's parameter sets, as the master reads it:
     here those of the freshly built FullVehicle.ssp (for the module's fixtures too)."""
-    from cosim.car import experiment as car
+    from cosim.car import constants
     with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(car, "DEFAULT_SYSTEM", system_ssp)
+        mp.setattr(constants, "DEFAULT_SYSTEM", system_ssp)
         yield
 
 
