@@ -12,8 +12,10 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from cosim.car import reference as ref
+from cosim.car import reference_model as model
 from cosim.studies.damper_identification import stationary_covariance
-from cosim.car.reference import resolve_parameters, simulate_reference
+from cosim.car.reference import simulate_reference
+from cosim.car.reference_setup import resolve_parameters
 from cosim.car.road import RoadProfile, generate_road
 from cosim.car.system import SCENARIOS
 from damper_fmu.physics import DamperParams, mr_force
@@ -72,7 +74,7 @@ def test_vectorised_force_is_mr_force(params):
     x[:40] = 0.0  # sign(0) = 0: no hysteresis term
     v[20:60] = 0.0
     want = [mr_force(a, b, c, params) for a, b, c in zip(x, v, i)]
-    np.testing.assert_allclose(ref.mr_force_array(x, v, i, params), want, rtol=1e-13,
+    np.testing.assert_allclose(model.mr_force_array(x, v, i, params), want, rtol=1e-13,
                                atol=1e-9)
 
 
@@ -84,7 +86,7 @@ def test_right_hand_side_force_is_mr_force_off_zero():
     values[("damper_RR", "stiffness")] = 1500.0
     values[("damper_RL", "time_constant")] = 0.0  # no lag: the clamped command itself
     setup = resolve_parameters("combined", values)
-    system = ref._System(setup)
+    system = model.ContinuousSystem(setup)
     rng = np.random.default_rng(7)
     i_cmd = np.array([0.3, 1.4, -0.2, 0.8])  # clamped to [0, 1]
     seg = system.segment(0.0, np.zeros(4), np.zeros(4), system.clamp(i_cmd))
@@ -92,7 +94,7 @@ def test_right_hand_side_force_is_mr_force_off_zero():
         s = rng.normal(0.0, 0.01, system.N)
         s[vehicle.N_DOF:vehicle.N_STATE] *= 30.0  # velocities
         s[system.n:] = rng.uniform(0.0, 1.0, 4)  # lag states
-        mode = ref._Mode(side=np.sign(system.Gd @ s), stuck=np.zeros(4, dtype=bool))
+        mode = model.Mode(side=np.sign(system.Gd @ s), stuck=np.zeros(4, dtype=bool))
         ds, f, cur = system.evaluate(0.0, s, mode, seg)
         d, v = system.Gd @ s, system.Gv @ s
         want_i = np.where(system.lagged, s[system.n:], system.clamp(i_cmd))
@@ -232,8 +234,8 @@ def test_deflection_crossings_agree_with_the_plain_discontinuous_equations():
     # reference instead integrates with sign(defl) fixed per piece and switches it at the
     # located zero crossings. 0 A (the widest swings), lagging current, a moving road.
     setup = resolve_parameters("combined")
-    system = ref._System(setup)
-    run = ref._Run(system, "RK45", 1e-10, 1e-13)
+    system = model.ContinuousSystem(setup)
+    run = model.EventIntegrator(system, "RK45", 1e-10, 1e-13)
     rng = np.random.default_rng(3)
     s0 = np.zeros(system.N)
     s0[3:7] = rng.normal(0.0, 0.004, 4)  # wheels displaced ...
@@ -243,7 +245,7 @@ def test_deflection_crossings_agree_with_the_plain_discontinuous_equations():
     T, n = 0.001, 300
     tt = np.arange(n + 1) * T
     road = 0.01 * np.sin(2 * np.pi * np.outer(tt, [2.0, 2.7, 3.1, 1.7]) + [0, 1, 2, 3])
-    mode = ref._Mode(side=np.sign(system.Gd @ s0), stuck=np.zeros(4, dtype=bool))
+    mode = model.Mode(side=np.sign(system.Gd @ s0), stuck=np.zeros(4, dtype=bool))
     s_ref, s_plain = s0.copy(), s0.copy()
     p = system.p
     for k in range(n):
@@ -253,7 +255,7 @@ def test_deflection_crossings_agree_with_the_plain_discontinuous_equations():
 
         def plain(t, s, seg=seg):
             d, v = system.Gd @ s, system.Gv @ s
-            f = ref.mr_force_array(d, v, s[system.n:], p)
+            f = model.mr_force_array(d, v, s[system.n:], p)
             return system.Aa @ s + seg.c0 + seg.c1 * (t - seg.ta) + system.Bfa @ f
 
         s_plain = solve_ivp(plain, (tt[k], tt[k + 1]), s_plain, method="DOP853", rtol=1e-11,
