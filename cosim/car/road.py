@@ -19,7 +19,7 @@ Left and right.  `generate_road` has three modes (details there): "delayed" (the
 two independent tracks left and right, the rear wheels on the front tracks delayed by
 wheelbase / v; "independent", four independent tracks; and "coherent", left and right
 tracks whose coherence is that of an isotropic road surface (Dodds & Robson 1973,
-`isotropic_cross_ratio`), the rear wheels again on the front tracks delayed.  Each eq. (10)
+`cosim.car.road_spectra.isotropic_cross_ratio`), the rear wheels again on the front tracks delayed.  Each eq. (10)
 track wanders 4.0 cm RMS (class D) over tens of metres, so independent left and right
 tracks differ by sqrt(2) times that, 5.7 cm RMS, over the 1.6 m track width: a
 quasi-static roll input that measured roads do not have (they are coherent between the
@@ -33,7 +33,8 @@ phase delay of the vehicle length: two eq. (10) tracks, with no left-right coher
 That is "delayed".  "coherent" is the more realistic road and is one option away
 (``--road-mode coherent``); ``mr-cosim compare --evidence`` shows what it changes.
 
-numpy, and scipy.special for the Bessel function of the coherence model.
+This module makes the roads (the eq. (10) tracks, the profile, the road of a run: `RoadSpec`);
+the spectra they obey are in `cosim.car.road_spectra`. numpy only.
 """
 
 from __future__ import annotations
@@ -43,33 +44,23 @@ import numbers
 import os
 from dataclasses import dataclass
 from pathlib import Path
-from types import MappingProxyType
-from typing import Mapping, Optional, Union
+from typing import Optional, Union
 
 import numpy as np
 
 from cosim.car.constants import CORNERS, TRACK_COLUMNS
-from cosim.errors import UsageError
+from cosim.car.road_spectra import (DEFAULT_N1, DEFAULT_TRACK_WIDTH, ISO8608_G0, ISO8608_N0,
+                                    check_road_class, isotropic_cross_ratio, road_model_variance)
 from cosim.engine.params import positive
+from cosim.errors import UsageError
 
 __all__ = [
-    "CORNERS",
-    "TRACK_COLUMNS",
-    "ISO8608_N0",
-    "ISO8608_G0",
-    "DEFAULT_N1",
     "DEFAULT_WHEELBASE",
-    "DEFAULT_TRACK_WIDTH",
     "ROAD_MODES",
-    "iso8608_psd",
-    "iso8608_temporal_psd",
-    "road_model_psd",
-    "road_model_variance",
     "road_model_track",
-    "isotropic_cross_ratio",
-    "isotropic_coherence",
     "coherent_tracks",
     "RoadProfile",
+    "RoadSpec",
     "generate_road",
 ]
 
@@ -78,42 +69,14 @@ __all__ = [
 #: CSV column names of a two-track (left/right) measured profile.
 SIDE_COLUMNS = ("road_left", "road_right")
 
-#: Reference spatial frequency n0 of ISO 8608 [cycle/m].
-ISO8608_N0 = 0.1
-
-#: Geometric-mean displacement PSD Gd(n0) of the ISO 8608 road classes at n0 = 0.1 cycle/m
-#: [m^3] (ISO 8608:2016, table of road classes A..H: Gd(n0) = 16e-6 * 4**k m^3, k = 0..7).
-ISO8608_G0: Mapping[str, float] = MappingProxyType(
-    {
-        "A": 16e-6,
-        "B": 64e-6,
-        "C": 256e-6,
-        "D": 1024e-6,
-        "E": 4096e-6,
-        "F": 16384e-6,
-        "G": 65536e-6,
-        "H": 262144e-6,
-    }
-)
-
-#: Default lower spatial cut-off n1 of eq. (10) [cycle/m]. Decision: the paper's eq. (10)
-#: as printed is dimensionally incomplete; read as the usual filtered-white-noise form
-#: (`road_model_track`) with n1 = 0.01 cycle/m it gives passive accelerations of the
-#: paper's magnitude (read as a 0.01 Hz temporal cut-off instead it would not).
-DEFAULT_N1 = 0.01
 #: Default wheelbase l_f + l_r of the paper's vehicle [m] (1.2496 m + 1.4984 m).
 DEFAULT_WHEELBASE = 2.748
-#: Default distance B between the left and right wheel paths of the "coherent" road [m]:
-#: the front track width b_f = 1.615 m of the paper's vehicle
-#: (``vehicle_fmu.physics.VehicleParams.track_front``; the rear track b_r is 1.61 m).
-#: Decision: the front width, because the rear wheels run on the front tracks, delayed
-#: (a rear track 5 mm narrower is not modelled: the wheel paths are those of the front).
-DEFAULT_TRACK_WIDTH = 1.615
 
 #: The random-road modes of `generate_road`; "delayed" is the default.
 ROAD_MODES = ("delayed", "independent", "coherent")
 _MODES = ROAD_MODES + ("measured",)
-_KMH_PER_MPS = 3.6  # 1 m/s = 3.6 km/h
+#: Kilometres per hour in one metre per second.
+KMH_PER_MPS = 3.6  # 1 m/s = 3.6 km/h
 
 PathLike = Union[str, os.PathLike]
 
@@ -121,26 +84,6 @@ PathLike = Union[str, os.PathLike]
 # --------------------------------------------------------------------------------------
 # argument checks
 # --------------------------------------------------------------------------------------
-def _real(name: str, value, unit: str) -> float:
-    """Return `value` as a finite float or raise a ValueError naming it."""
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise UsageError(f"{name} must be a real number [{unit}] but was {value!r}")
-    value = float(value)
-    if not math.isfinite(value):
-        raise UsageError(f"{name} must be a finite number [{unit}] but was {value!r}")
-    return value
-
-
-def _road_class(road_class) -> str:
-    """Return the upper-case ISO 8608 class letter or raise a ValueError."""
-    if isinstance(road_class, str) and road_class.upper() in ISO8608_G0:
-        return road_class.upper()
-    raise UsageError(
-        "road_class must be one of the ISO 8608 classes 'A'..'H' "
-        f"({', '.join(ISO8608_G0)}) but was {road_class!r}"
-    )
-
-
 def _seed(seed) -> int:
     if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or seed < 0:
         raise UsageError(f"seed must be an integer >= 0 but was {seed!r}")
@@ -157,7 +100,7 @@ ROAD_BYTES_PER_SAMPLE = 160
 COHERENT_MAX_TERMS = 2 ** 26
 
 
-def _check_room(n_points: float, what: str, helps: str) -> None:
+def check_road_room(n_points: float, what: str, helps: str) -> None:
     """Refuse, before anything is allocated, a road of ``n_points`` samples (or grid points)
     that would not fit in the memory a run may take (`cosim.engine.execution.max_memory_bytes`)."""
     from cosim.engine.archive import format_bytes
@@ -169,183 +112,6 @@ def _check_room(n_points: float, what: str, helps: str) -> None:
                          f"({ROAD_BYTES_PER_SAMPLE} bytes a sample while it is made), above the "
                          f"limit of {format_bytes(limit)} (the environment variable "
                          f"{ENV_MAX_MEMORY_BYTES} sets it); {helps}")
-
-
-def _frequencies(name: str, values, unit: str) -> np.ndarray:
-    arr = np.asarray(values, dtype=float)
-    if not np.all(np.isfinite(arr)) or np.any(arr <= 0.0):
-        bad = float(arr[~(np.isfinite(arr) & (arr > 0.0))].ravel()[0])
-        raise UsageError(f"{name} must be finite and > 0 {unit} but contained {bad!r}")
-    return arr
-
-
-def _as_output(arr: np.ndarray, like) -> Union[float, np.ndarray]:
-    return float(arr) if np.ndim(like) == 0 else arr
-
-
-# --------------------------------------------------------------------------------------
-# spectra
-# --------------------------------------------------------------------------------------
-def iso8608_psd(n, road_class: str = "D"):
-    """Spatial one-sided displacement PSD of an ISO 8608 road class.
-
-    Gd(n) = Gd(n0) * (n / n0)**-2, n0 = 0.1 cycle/m (ISO 8608:2016, waviness w = 2).
-
-    Parameters
-    ----------
-    n : float or array_like  [cycle/m]
-        Spatial frequencies, each finite and > 0.
-    road_class : str
-        ISO 8608 class 'A'..'H'.
-
-    Returns
-    -------
-    float or numpy.ndarray  [m^3]
-        Gd(n), same shape as `n`.
-    """
-    g0 = ISO8608_G0[_road_class(road_class)]
-    n_arr = _frequencies("n", n, "cycle/m")
-    return _as_output(g0 * (n_arr / ISO8608_N0) ** -2, n)
-
-
-def iso8608_temporal_psd(f, road_class: str = "D", speed: float = 40.0 / 3.6):
-    """Temporal one-sided displacement PSD of an ISO 8608 road driven at `speed`.
-
-    G(f) = Gd(f / v) / v = Gd(n0) * n0**2 * v / f**2 (ISO 8608:2016, n = f / v).
-
-    Parameters
-    ----------
-    f : float or array_like  [Hz]
-        Temporal frequencies, each finite and > 0.
-    road_class : str
-        ISO 8608 class 'A'..'H'.
-    speed : float  [m/s]
-        Vehicle speed v, > 0.
-
-    Returns
-    -------
-    float or numpy.ndarray  [m^2/Hz]
-        G(f), same shape as `f`.
-    """
-    v = positive("speed", speed, "m/s")
-    f_arr = _frequencies("f", f, "Hz")
-    return _as_output(iso8608_psd(f_arr / v, road_class) / v, f)
-
-
-def road_model_psd(f, road_class: str = "D", speed: float = 40.0 / 3.6, n1: float = DEFAULT_N1):
-    """Temporal one-sided PSD of the filtered-white-noise road of eq. (10).
-
-    G(f) = n0**2 * G0 * v / (f**2 + (n1 * v)**2), which tends to the ISO 8608 spectrum
-    `iso8608_temporal_psd` for f >> n1 * v (derivation in `road_model_track`).
-
-    Parameters
-    ----------
-    f : float or array_like  [Hz]
-        Temporal frequencies, each finite and >= 0.
-    road_class : str
-        ISO 8608 class 'A'..'H' (gives G0 = Gd(n0)).
-    speed : float  [m/s]
-        Vehicle speed v, > 0.
-    n1 : float  [cycle/m]
-        Lower spatial cut-off, > 0.
-
-    Returns
-    -------
-    float or numpy.ndarray  [m^2/Hz]
-        G(f), same shape as `f`.
-    """
-    g0 = ISO8608_G0[_road_class(road_class)]
-    v = positive("speed", speed, "m/s")
-    n1 = positive("n1", n1, "cycle/m")
-    f_arr = np.asarray(f, dtype=float)
-    if not np.all(np.isfinite(f_arr)) or np.any(f_arr < 0.0):
-        raise UsageError("f must be finite and >= 0 Hz")
-    return _as_output(ISO8608_N0**2 * g0 * v / (f_arr**2 + (n1 * v) ** 2), f)
-
-
-def road_model_variance(road_class: str = "D", n1: float = DEFAULT_N1) -> float:
-    """Stationary variance of the road of eq. (10).
-
-    sigma**2 = integral_0^inf G(f) df = pi * n0**2 * G0 / (2 * n1), independent of the
-    speed (derivation in `road_model_track`).  Class D, n1 = 0.01 cycle/m:
-    1.608e-3 m^2 (sigma = 40.1 mm).
-
-    Parameters
-    ----------
-    road_class : str
-        ISO 8608 class 'A'..'H'.
-    n1 : float  [cycle/m]
-        Lower spatial cut-off, > 0.
-
-    Returns
-    -------
-    float  [m^2]
-    """
-    g0 = ISO8608_G0[_road_class(road_class)]
-    n1 = positive("n1", n1, "cycle/m")
-    return math.pi * ISO8608_N0**2 * g0 / (2.0 * n1)
-
-
-def isotropic_cross_ratio(n, track_width: float = DEFAULT_TRACK_WIDTH, n1: float = DEFAULT_N1):
-    """Cross-spectrum of two parallel tracks of an isotropic road over the one-track PSD.
-
-    Model: the isotropic road surface (Dodds & Robson 1973, "The description of road
-    surface roughness", J. Sound Vib. 31(2), 175-183; Kamash & Robson 1978, "The
-    application of isotropy in road surface modelling", J. Sound Vib. 57(1), 89-100): the
-    surface's statistics do not depend on direction, so its two-sided 2-D displacement
-    spectrum S2 depends only on the wavenumber magnitude kappa [cycle/m].  The tracks are
-    lines of the surface B apart; the one-track spectrum and the cross-spectrum of the two
-    tracks at wavenumber n along them are::
-
-        S1(n)  = integral S2(sqrt(n**2 + m**2)) dm                     (m over the real line)
-        S12(n) = integral S2(sqrt(n**2 + m**2)) exp(j 2 pi m B) dm     (real: S2 is even in m)
-
-    For the one-track PSD of eq. (10), G(n) = n0**2 G0 / (n**2 + n1**2) (`road_model_psd`
-    at f = n v, divided by v), S2 = D (kappa**2 + n1**2)**(-3/2) gives it:
-    with nt = sqrt(n**2 + n1**2), integral (nt**2 + m**2)**(-3/2) dm = 2 / nt**2, so
-    S1 = 2 D / nt**2 (D = n0**2 G0 / 4 for the one-sided G = 2 S1).  The cross-spectrum,
-    with integral_0^inf cos(a m) (m**2 + nt**2)**(-3/2) dm = (a / nt) K1(a nt)
-    (Basset's integral, DLMF 10.32.11, nu = 1), is S12 = 2 D a K1(a nt) / nt, and::
-
-        gamma(n) = S12(n) / S1(n) = a nt K1(a nt),   a = 2 pi B,   nt = sqrt(n**2 + n1**2)
-
-    K1 the modified Bessel function of the second kind, order 1.  gamma is real, in (0, 1),
-    falls from 1 at long wavelengths (x K1(x) -> 1 as x -> 0) to 0 at short ones
-    (~ sqrt(pi x / 2) exp(-x)); the left and right PSDs are equal, so the coherence is
-    gamma**2 (`isotropic_coherence`).  B = 1.615 m, n1 = 0.01 cycle/m: gamma = 0.985 at
-    n = 0, 0.594 at 0.1 cycle/m, 0.273 at 0.2, 0.019 at 0.5.  tests/unit/test_road.py
-    checks gamma against the 2-D integrals done numerically.
-
-    Parameters
-    ----------
-    n : float or array_like  [cycle/m]
-        Spatial frequencies along the tracks, each finite and >= 0.
-    track_width : float  [m]
-        Distance B between the two wheel paths, > 0.
-    n1 : float  [cycle/m]
-        Lower spatial cut-off of eq. (10), > 0.
-
-    Returns
-    -------
-    float or numpy.ndarray
-        gamma(n), same shape as `n`.
-    """
-    from scipy.special import k1
-
-    b = positive("track_width", track_width, "m")
-    n1 = positive("n1", n1, "cycle/m")
-    n_arr = np.asarray(n, dtype=float)
-    if not np.all(np.isfinite(n_arr)) or np.any(n_arr < 0.0):
-        raise UsageError("n must be finite and >= 0 cycle/m")
-    x = 2.0 * math.pi * b * np.hypot(n_arr, n1)  # a nt > 0
-    return _as_output(x * k1(x), n)
-
-
-def isotropic_coherence(n, track_width: float = DEFAULT_TRACK_WIDTH, n1: float = DEFAULT_N1):
-    """Coherence |S12|**2 / (S11 S22) = gamma(n)**2 of the left and right tracks of an
-    isotropic road (`isotropic_cross_ratio`, same parameters); what
-    ``scipy.signal.coherence`` estimates from the two tracks of a "coherent" road."""
-    return _as_output(np.asarray(isotropic_cross_ratio(n, track_width, n1)) ** 2, n)
 
 
 # --------------------------------------------------------------------------------------
@@ -426,7 +192,7 @@ def road_model_track(
     v = positive("speed", speed, "m/s")
     n1 = positive("n1", n1, "cycle/m")
     var = road_model_variance(road_class, n1)  # sigma**2 = pi n0^2 G0 / (2 n1)
-    _check_room(n_steps + 1, f"a road track of {n_steps + 1:,} samples", "fewer steps")
+    check_road_room(n_steps + 1, f"a road track of {n_steps + 1:,} samples", "fewer steps")
     if rng is None:
         rng = np.random.default_rng()
     a = 2.0 * math.pi * n1 * v  # a = 2 pi n1 v  [1/s], eq. (10)
@@ -463,7 +229,7 @@ def coherent_tracks(
     * the stationary sampled eq. (10) track (an AR(1) sequence, `road_model_track`) has the
       one-sided PSD, on f in [0, 1 / (2 dt)],
       S(f) = 2 dt sigma**2 (1 - phi**2) / (1 - 2 phi cos(2 pi f dt) + phi**2), which is
-      the continuous G(f) of `road_model_psd` summed over its aliases f + j / dt;
+      the continuous G(f) of `cosim.car.road_spectra.road_model_psd` summed over its aliases f + j / dt;
     * the cross-spectrum of the sampled tracks is likewise C(f) = sum_j gamma G(|f + j/dt|),
       summed over the aliases while gamma is not negligible (gamma G <= G: 0 <= C <= S);
     * A gets the PSD C, B_L and B_R each S - C: each track has the PSD S, the pair the
@@ -503,7 +269,7 @@ def coherent_tracks(
     n1 = positive("n1", n1, "cycle/m")
     track_width = positive("track_width", track_width, "m")
     var = road_model_variance(road_class, n1)
-    g0 = ISO8608_G0[_road_class(road_class)]
+    g0 = ISO8608_G0[check_road_class(road_class)]
     if rngs is None:
         rngs = [np.random.default_rng() for _ in range(3)]
     a = 2.0 * math.pi * n1 * v  # [1/s]
@@ -519,7 +285,7 @@ def coherent_tracks(
     helps = ("a higher speed or a longer step (--speed-kmh, --step: the grid holds 20 "
              "correlation times 1 / (2 pi n1 v) of the road beyond the run), a shorter "
              "duration, or the road mode 'delayed' (--road-mode delayed), which needs no grid")
-    _check_room(m, f"the coherent road's spectral grid of {m:,.0f} points ({n_out:,} samples "
+    check_road_room(m, f"the coherent road's spectral grid of {m:,.0f} points ({n_out:,} samples "
                    f"of {dt!r} s and 20 correlation times, {20.0 / a:.4g} s, at {v:.4g} m/s)",
                 helps)
     m = int(m)
@@ -560,7 +326,7 @@ def coherent_tracks(
     return out
 
 
-def _delayed(time: np.ndarray, track: np.ndarray, delay: float) -> np.ndarray:
+def delayed_track(time: np.ndarray, track: np.ndarray, delay: float) -> np.ndarray:
     """track(t - delay) by linear interpolation; track[0] is held for t < delay.
 
     For a generated track track[0] = q(0) = 0, so the delayed wheel sees a level road (0)
@@ -621,7 +387,7 @@ def generate_road(
     "coherent"
         The left and right tracks of an isotropic road surface (Dodds & Robson 1973),
         `track_width` apart: each has the PSD of eq. (10), their coherence is
-        `isotropic_coherence` (near 1 at long wavelengths, 0.35 at 0.1 cycle/m, 0 at short
+        `cosim.car.road_spectra.isotropic_coherence` (near 1 at long wavelengths, 0.35 at 0.1 cycle/m, 0 at short
         wavelengths), generated by spectral synthesis (`coherent_tracks`); the rear wheels
         on the front tracks delayed, as "delayed".
 
@@ -653,7 +419,7 @@ def generate_road(
     -------
     RoadProfile
     """
-    road_class = _road_class(road_class)
+    road_class = check_road_class(road_class)
     speed_kmh = positive("speed_kmh", speed_kmh, "km/h")
     duration = positive("duration", duration, "s")
     dt = positive("dt", dt, "s")
@@ -665,9 +431,9 @@ def generate_road(
         raise UsageError(
             f"mode must be one of {', '.join(repr(m) for m in ROAD_MODES)} but was {mode!r}")
 
-    v = speed_kmh / _KMH_PER_MPS  # [m/s]
+    v = speed_kmh / KMH_PER_MPS  # [m/s]
     n_float = duration / dt  # the size, decided before anything is allocated
-    _check_room(n_float + 1,
+    check_road_room(n_float + 1,
                 f"the road of {n_float:,.0f} samples ({duration!r} s at a step of {dt!r} s)",
                 "a longer step or a shorter duration (--step, --duration)")
     n_steps = max(1, int(math.ceil(n_float - 1e-9)))
@@ -683,8 +449,8 @@ def generate_road(
             tracks[:, j] = road_model_track(n_steps, dt, v, road_class, n1, streams[j])
     if mode in ("delayed", "coherent"):
         delay = wheelbase / v  # [s]
-        tracks[:, 2] = _delayed(time, tracks[:, 0], delay)  # RL(t) = FL(t - delay)
-        tracks[:, 3] = _delayed(time, tracks[:, 1], delay)  # RR(t) = FR(t - delay)
+        tracks[:, 2] = delayed_track(time, tracks[:, 0], delay)  # RL(t) = FL(t - delay)
+        tracks[:, 3] = delayed_track(time, tracks[:, 1], delay)  # RR(t) = FR(t - delay)
         left_right = "" if mode == "delayed" else (
             f", left and right coherent as an isotropic surface (Dodds & Robson 1973), "
             f"track width {track_width!r} m")
@@ -701,6 +467,52 @@ def generate_road(
         time=time, tracks=tracks, road_class=road_class, speed=v, seed=seed, mode=mode,
         source=source,
     )
+
+
+# --------------------------------------------------------------------------------------
+# the road of a run
+# --------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class RoadSpec:
+    """The random road of a run (`generate_road`'s class, speed, seed and mode), and the one
+    place of the rule that the road is one step longer than the run.
+
+    A run of ``duration`` s at a communication step of ``step`` s reads the road at its
+    communication points 0 .. duration; its road covers ``[0, duration + step]``
+    (`length`), so that the last communication point is covered exactly. `for_run` makes
+    that road; a measured road is read up to `length` (``read_road_csv(until=...)``).
+
+    Attributes
+    ----------
+    road_class : str
+        ISO 8608 class 'A'..'H'.
+    speed_kmh : float  [km/h]
+        Constant forward speed.
+    seed : int
+        Seed >= 0 of the random streams.
+    mode : str
+        "delayed", "independent" or "coherent" (`ROAD_MODES`).
+
+    The values are checked by `generate_road`, when the road is made.
+    """
+
+    road_class: str = "D"
+    speed_kmh: float = 40.0
+    seed: int = 1
+    mode: str = "delayed"
+
+    @staticmethod
+    def length(duration: float, step: float) -> float:
+        """The time [s] the road of a run of ``duration`` s at a communication step of
+        ``step`` s covers: one step more than the run."""
+        return duration + step
+
+    def for_run(self, duration: float, step: float, dt: Optional[float] = None) -> "RoadProfile":
+        """The road of a run of ``duration`` s at a communication step of ``step`` s
+        (`length`), sampled every ``dt`` s (default ``step``)."""
+        return generate_road(self.road_class, self.speed_kmh,
+                             duration=self.length(duration, step),
+                             dt=step if dt is None else dt, seed=self.seed, mode=self.mode)
 
 
 # --------------------------------------------------------------------------------------
@@ -776,7 +588,7 @@ class RoadProfile:
         object.__setattr__(self, "time", time)
         object.__setattr__(self, "tracks", tracks)
         if self.road_class is not None:
-            object.__setattr__(self, "road_class", _road_class(self.road_class))
+            object.__setattr__(self, "road_class", check_road_class(self.road_class))
         if self.speed is not None:
             object.__setattr__(self, "speed", positive("RoadProfile.speed", self.speed, "m/s"))
         if self.seed is not None:

@@ -14,8 +14,8 @@ import numpy as np
 
 from cosim.car.constants import TRACK_COLUMNS
 from cosim.errors import UsageError
-from cosim.car.road import (_KMH_PER_MPS, DEFAULT_WHEELBASE, SIDE_COLUMNS, PathLike, RoadProfile,
-                        _delayed)
+from cosim.car.road import (DEFAULT_WHEELBASE, KMH_PER_MPS, SIDE_COLUMNS, PathLike, RoadProfile,
+                            delayed_track)
 from cosim.engine.params import positive
 
 __all__ = ["read_road_csv"]
@@ -171,7 +171,7 @@ def read_road_csv(
             f"{abscissa} must increase strictly but {float(x[r])!r} follows {float(x[r - 1])!r}"
         )
     if speed_kmh is not None:
-        speed = speed_kmh / _KMH_PER_MPS
+        speed = speed_kmh / KMH_PER_MPS
     else:
         speed = meta.get("speed [m/s]")
 
@@ -193,7 +193,7 @@ def read_road_csv(
         right = values[:, columns["road_right"]]
         delay = wheelbase / speed  # [s]
         tracks = np.column_stack(
-            (left, right, _delayed(time, left, delay), _delayed(time, right, delay))
+            (left, right, delayed_track(time, left, delay), delayed_track(time, right, delay))
         )
         mode = "delayed"
     source = meta.get("source") or f"measured profile from CSV file {name}"
@@ -246,7 +246,7 @@ def _read_values(path: Path, name: str, header, header_line: int, column: int,
     (`cosim.engine.inputs.read_numeric_csv`), up to the first row at or past ``until`` [s]."""
     from cosim.engine.inputs import read_numeric_csv
     first = []
-    scale = 1.0 if abscissa == "time" else _KMH_PER_MPS / (speed_kmh or 1.0)  # s per m
+    scale = 1.0 if abscissa == "time" else KMH_PER_MPS / (speed_kmh or 1.0)  # s per m
 
     def covered(block) -> bool:  # the rows so far reach ``until``
         if not first:

@@ -82,14 +82,13 @@ _ROAD_OPTIONS = ("road_class", "speed_kmh", "seed", "road_mode", "road_csv")
 
 
 def _road_from_args(args, duration: float):
-    from cosim.car.road import generate_road
+    from cosim.car.road import RoadSpec
     from cosim.car.road_csv import read_road_csv
-    # one step more than the run, so that the last communication point is covered exactly
     if args.road_csv:
         return read_road_csv(args.road_csv, speed_kmh=args.speed_kmh,
-                             until=duration + args.step)
-    return generate_road(args.road_class, args.speed_kmh, duration=duration + args.step,
-                         dt=args.step, seed=args.seed, mode=args.road_mode)
+                             until=RoadSpec.length(duration, args.step))
+    return RoadSpec(args.road_class, args.speed_kmh, seed=args.seed,
+                    mode=args.road_mode).for_run(duration, args.step)
 
 
 def _figure_failed(result, out: Path, figure: Path, exc: OSError) -> None:

@@ -47,7 +47,8 @@ from cosim.car.constants import CORNERS, SWEEP_ALIASES, SWEEP_RENAME
 from cosim.car.comfort import HEADLINE as COMFORT_HEADLINE
 from cosim.errors import UsageError
 from cosim.car.metrics import METRICS
-from cosim.car.road import ISO8608_G0, ROAD_MODES
+from cosim.car.road import ROAD_MODES
+from cosim.car.road_spectra import ISO8608_G0
 
 __all__ = ["RUN_FIELDS", "DEFAULTS", "ALIASES", "ALPHA_STUDY", "METRIC_NAMES", "Dimension",
            "parse_values", "parse_seeds", "load_config", "known_name", "normalise_spec",

@@ -39,7 +39,7 @@ def run_one(spec: dict, system, signals=(), catch: bool = True,
     error, unless ``catch`` is False: then its exception propagates."""
     from cosim.car.experiment import run
     from cosim.car.metrics import BAND_METRICS, band_metrics
-    from cosim.car.road import generate_road
+    from cosim.car.road import RoadSpec
 
     spec = normalise_spec(spec)
     started = _time.perf_counter()
@@ -49,9 +49,8 @@ def run_one(spec: dict, system, signals=(), catch: bool = True,
         recorded = tuple(dict.fromkeys(signals + tuple(m.signal for m in BAND_METRICS)))
     record = {"params": spec, "status": "ok", "error": None, "metrics": {}}
     try:
-        road = generate_road(spec["road_class"], spec["speed_kmh"],
-                             duration=spec["duration"] + spec["step"], dt=spec["step"],
-                             seed=spec["seed"], mode=spec["road_mode"])
+        road = RoadSpec(spec["road_class"], spec["speed_kmh"], seed=spec["seed"],
+                        mode=spec["road_mode"]).for_run(spec["duration"], spec["step"])
         result = run(system, scenario=spec["scenario"], road=road, duration=spec["duration"],
                      step=spec["step"], algorithm=spec["algorithm"], record=recorded,
                      parameters=fmu_parameters(spec), progress=False)

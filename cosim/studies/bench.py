@@ -69,10 +69,9 @@ def _master_figures(system, duration: float, steps, scenario: str, repeats: int)
     """Errors from one run per step (the runs are deterministic), times from
     :func:`_best_of`."""
     from cosim.studies.compare import convergence
-    from cosim.car.road import generate_road
+    from cosim.car.road import RoadSpec
     conv = convergence(system, steps=steps, duration=duration, scenario=scenario)
-    road = generate_road("D", 40.0, duration=duration + max(steps), dt=min(min(steps), 0.001),
-                         seed=1)
+    road = RoadSpec("D", 40.0, seed=1).for_run(duration, max(steps), dt=min(min(steps), 0.001))
     rows = [{"step_ms": r["step"] * 1e3,
              **_best_of(system, road, duration, r["step"], scenario, repeats),
              **{k: v for k, v in r.items() if k.endswith("error")}}
@@ -84,15 +83,15 @@ def _master_figures(system, duration: float, steps, scenario: str, repeats: int)
 def _python_loop(system, duration: float, scenario: str, repeats: int) -> dict:
     """The same run at 1 ms with the stepping loop in Python (the fallback where the C
     loop is not built): what the C loop saves."""
-    from cosim.car.road import generate_road
-    road = generate_road("D", 40.0, duration=duration + 0.001, dt=0.001, seed=1)
+    from cosim.car.road import RoadSpec
+    road = RoadSpec("D", 40.0, seed=1).for_run(duration, 0.001)
     return _best_of(system, road, duration, 0.001, scenario, repeats, core="python")
 
 
 def _overhead(system, duration: float, scenario: str) -> dict:
     from cosim.car.experiment import run
-    from cosim.car.road import generate_road
-    road = generate_road("D", 40.0, duration=duration + 0.001, dt=0.001, seed=1)
+    from cosim.car.road import RoadSpec
+    road = RoadSpec("D", 40.0, seed=1).for_run(duration, 0.001)
     plain = run(system, scenario=scenario, road=road, duration=duration, record=())
     timed = run(system, scenario=scenario, road=road, duration=duration, record=(), timed=True)
     step_s, fmi_s = timed.timing["step_s"], timed.timing["fmi_s"]
@@ -121,9 +120,9 @@ def peak_rss_mb():
 _MEMORY_CHILD = _PEAK_RSS + """
 import json, resource, sys, tempfile
 from cosim.car.experiment import run
-from cosim.car.road import generate_road
+from cosim.car.road import RoadSpec
 system, duration, step = sys.argv[1], float(sys.argv[2]), float(sys.argv[3])
-road = generate_road("D", 40.0, duration=duration + step, dt=step, seed=1)
+road = RoadSpec("D", 40.0, seed=1).for_run(duration, step)
 with tempfile.TemporaryDirectory() as out:
     result = run(system, scenario="combined", road=road, duration=duration, step=step,
                  out_dir=out, progress=False)
@@ -216,7 +215,7 @@ def _native_figures(system, duration: float, scenario: str, repeats: int,
     ``repeats``; libcosimpy on the native self-contained SSP at 1 ms and our master on that
     same file; the native sweep throughput. ``{"skipped": reason}`` without the native
     systems."""
-    from cosim.car.road import generate_road
+    from cosim.car.road import RoadSpec
     try:
         native, native_road = native_systems(system)
     except FileNotFoundError as exc:
@@ -224,7 +223,7 @@ def _native_figures(system, duration: float, scenario: str, repeats: int,
         return {"skipped": str(exc)}
     out = {"system": str(native), "road_system": str(native_road)}
     log("the native twins in our master at 1 ms, metrics only ...")
-    road = generate_road("D", 40.0, duration=duration + 0.001, dt=0.001, seed=1)
+    road = RoadSpec("D", 40.0, seed=1).for_run(duration, 0.001)
     out["master_1ms"] = _best_of(native, road, duration, 0.001, scenario, repeats,
                                  record=(), phases=True)
     if other_masters:

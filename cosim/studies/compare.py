@@ -493,11 +493,10 @@ def convergence(system, steps=CONVERGENCE_STEPS, duration: float = 5.0, seed: in
     """
     from cosim.car.experiment import run
     from cosim.car.reference import simulate_reference
-    from cosim.car.road import generate_road
+    from cosim.car.road import RoadSpec
 
     fine = min(min(steps), 0.001)
-    road = generate_road(road_class, speed_kmh, duration=duration + max(steps), dt=fine,
-                         seed=seed)
+    road = RoadSpec(road_class, speed_kmh, seed=seed).for_run(duration, max(steps), dt=fine)
     # the reference takes the scenario from the same system as the runs (the same .ssv)
     ref = simulate_reference(scenario, road, duration, parameters=parameters,
                              record=CONVERGENCE_SIGNALS, system=system)

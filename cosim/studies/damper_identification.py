@@ -23,7 +23,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.linalg
 
-from cosim.car.road import DEFAULT_N1, ISO8608_G0, ISO8608_N0
+from cosim.car.road_spectra import DEFAULT_N1, ISO8608_G0, ISO8608_N0
 from damper_fmu import physics as damper
 from vehicle_fmu import physics as vehicle
 

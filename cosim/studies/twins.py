@@ -35,9 +35,8 @@ RECORD = (tuple(f"road_{c}" for c in CORNERS)
 
 
 def _road(seed: int, duration: float, step: float):
-    from cosim.car.road import generate_road
-    return generate_road("D", 40.0, duration=duration + step, dt=step, seed=seed,
-                         mode="delayed")
+    from cosim.car.road import RoadSpec
+    return RoadSpec("D", 40.0, seed=seed, mode="delayed").for_run(duration, step)
 
 
 def recorded_run(fmu_dir: Path, seed: int = 3, duration: float = 20.0,

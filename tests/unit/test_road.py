@@ -1,5 +1,5 @@
-"""Unit tests of cosim/car/road.py (road excitation, paper Sec. II.B, eq. (10)) and
-cosim/car/road_csv.py (measured profiles)."""
+"""Unit tests of cosim/car/road.py and cosim/car/road_spectra.py (road excitation, paper
+Sec. II.B, eq. (10)) and cosim/car/road_csv.py (measured profiles)."""
 
 import math
 
@@ -8,18 +8,20 @@ import pytest
 from scipy.signal import coherence, welch
 
 from cosim.car.road import (
-    DEFAULT_TRACK_WIDTH,
     DEFAULT_WHEELBASE,
-    ISO8608_G0,
     ROAD_MODES,
     RoadProfile,
     generate_road,
+    road_model_track,
+)
+from cosim.car.road_spectra import (
+    DEFAULT_TRACK_WIDTH,
+    ISO8608_G0,
     isotropic_coherence,
     isotropic_cross_ratio,
     iso8608_psd,
     iso8608_temporal_psd,
     road_model_psd,
-    road_model_track,
     road_model_variance,
 )
 from cosim.car.road_csv import read_road_csv
