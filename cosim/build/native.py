@@ -47,8 +47,9 @@ from xml.etree import ElementTree as ET
 import fmi_native
 from cosim.errors import MrCosimError
 from cosim.engine.lifecycle import temporary_directory
-from cosim.build.python_fmus import (BUILD_INFO, FMUS, ROAD_FMU, ROAD_TABLE, FmuSpec, _built_hash,
-                         _project_version)
+from cosim.build import common
+from cosim.build.common import BUILD_INFO, built_hash, project_version, xml_bytes
+from cosim.build.python_fmus import FMUS, ROAD_FMU, ROAD_TABLE, FmuSpec
 
 #: The subfolder of the FMU folder that holds the native twins.
 NATIVE_DIR = "native"
@@ -203,7 +204,7 @@ def variables_header(model_description: bytes, guid: str, bounds: Optional[dict]
 # ----------------------------------------------------------------------------- the XML
 
 def _native_generation_tool() -> str:
-    return f"mr-suspension-cosim {_project_version()} (native C twin)"
+    return f"mr-suspension-cosim {project_version()} (native C twin)"
 
 
 def native_model_description(python_xml: bytes, guid: str, source_files) -> bytes:
@@ -244,12 +245,7 @@ def native_model_description(python_xml: bytes, guid: str, source_files) -> byte
         categories.remove(child)
     for name, description in LOG_CATEGORIES:
         ET.SubElement(categories, "Category", name=name, description=description)
-    for elem in root.iter():
-        if elem.text is not None and not elem.text.strip():
-            elem.text = None
-        elem.tail = None
-    ET.indent(root, space="  ")
-    return ET.tostring(root, encoding="UTF-8", xml_declaration=True) + b"\n"
+    return xml_bytes(root)
 
 
 # ----------------------------------------------------------------------------- compiling
@@ -337,6 +333,7 @@ def native_hash(spec: NativeSpec, python_xml: bytes, data_files: dict, compiler:
         h.update(name.encode() + b"\0" + (Path(fmi_native.SOURCE_DIR) / name).read_bytes())
     h.update(spec.model_path().read_bytes())
     h.update(Path(__file__).read_bytes())
+    h.update(Path(common.__file__).read_bytes())
     h.update(repr((spec.model_source, CFLAGS, compiler, spec.bounds() if spec.bounds else None))
              .encode())
     if win64_compiler is not None:
@@ -356,7 +353,7 @@ def build_native_fmu(spec: NativeSpec, python_fmu: Path, out_dir: Path, compiler
         python_xml = z.read("modelDescription.xml")
     data_files = _data_files(spec, python_fmu)
     digest = native_hash(spec, python_xml, data_files, compiler, win64_compiler)
-    if not force and target.exists() and _built_hash(target) == digest:
+    if not force and target.exists() and built_hash(target) == digest:
         return target, False
     guid = "{%s}" % uuid.uuid5(uuid.NAMESPACE_URL,
                                f"mr-suspension-cosim/native/{spec.model_identifier}/{digest}")
@@ -374,7 +371,7 @@ def build_native_fmu(spec: NativeSpec, python_fmu: Path, out_dir: Path, compiler
         compile_shared_library(compiler, src, library,
                                flags=tuple(f for f in CFLAGS if f != "-Werror"))
         binaries = [(f"binaries/{folder}/{library.name}", library.read_bytes())]
-        info = {"source_hash": digest, "project_version": _project_version(),
+        info = {"source_hash": digest, "project_version": project_version(),
                 "fmu": spec.model_identifier, "twin": f"../{spec.file_name}",
                 "compiler": Path(compiler).name, "cflags": list(CFLAGS)}
         if win64_compiler is not None:

@@ -29,10 +29,9 @@ from pathlib import Path
 from xml.etree import ElementTree as ET
 
 import fmi_slave_support
+from cosim.build import common
+from cosim.build.common import BUILD_INFO, built_hash, project_version, xml_bytes
 from cosim.engine.lifecycle import temporary_directory
-
-BUILD_INFO = "resources/build_info.json"
-
 
 @dataclass(frozen=True)
 class FmuSpec:
@@ -64,14 +63,6 @@ DEFAULT_ROAD = dict(road_class="D", speed_kmh=40.0, duration=20.0, dt=0.001, see
                     mode="delayed")
 
 
-def _project_version() -> str:
-    try:
-        from importlib.metadata import version
-        return version("mr-suspension-cosim")
-    except Exception:  # running from a source tree that is not installed
-        return "0+unknown"
-
-
 def _package_dir(spec: FmuSpec) -> Path:
     return Path(importlib.import_module(spec.package).__file__).parent
 
@@ -92,19 +83,12 @@ def source_hash(spec: FmuSpec, data_files: dict = None) -> str:
         h.update(path.read_bytes())
     h.update(Path(fmi_slave_support.__file__).read_bytes())
     h.update(Path(__file__).read_bytes())
+    h.update(Path(common.__file__).read_bytes())
     h.update(repr((spec, pythonfmu.__version__)).encode())
     for name in sorted(data_files or {}):
         h.update(b"\0data\0" + name.encode() + b"\0")
         h.update(hashlib.sha256(data_files[name]).digest())
     return h.hexdigest()
-
-
-def _built_hash(path: Path):
-    try:
-        with zipfile.ZipFile(path) as z:
-            return json.loads(z.read(BUILD_INFO))["source_hash"]
-    except (OSError, KeyError, ValueError, zipfile.BadZipFile):
-        return None
 
 
 def _fmt(value: float) -> str:
@@ -175,12 +159,7 @@ def complete_model_description(xml: bytes, variables, guid: str, version: str) -
         node = ET.SubElement(structure, "InitialUnknowns")
         for var in sorted(outputs, key=lambda v: index[v.name]):
             unknown(node, var)
-    for elem in root.iter():
-        if elem.text is not None and not elem.text.strip():
-            elem.text = None
-        elem.tail = None
-    ET.indent(root, space="  ")
-    return ET.tostring(root, encoding="UTF-8", xml_declaration=True) + b"\n"
+    return xml_bytes(root)
 
 
 def _enumeration_element(sv, var) -> None:
@@ -236,7 +215,7 @@ def build_fmu(spec: FmuSpec, out_dir: Path, force: bool = False,
     target = out_dir / spec.file_name
     data_files = dict(data_files or {})
     digest = source_hash(spec, data_files)
-    if not force and target.exists() and _built_hash(target) == digest:
+    if not force and target.exists() and built_hash(target) == digest:
         return target, False
     out_dir.mkdir(parents=True, exist_ok=True)
     pkg = _package_dir(spec)
@@ -272,7 +251,7 @@ def build_fmu(spec: FmuSpec, out_dir: Path, force: bool = False,
         )
         sys.modules.pop(spec.script, None)  # the builder imported the staged script
         guid = str(uuid.uuid5(uuid.NAMESPACE_URL, f"mr-suspension-cosim/{spec.class_name}/{digest}"))
-        info = {"source_hash": digest, "project_version": _project_version(),
+        info = {"source_hash": digest, "project_version": project_version(),
                 "fmu": spec.class_name}
         tmp_target = stage / spec.file_name
         with zipfile.ZipFile(built) as src, zipfile.ZipFile(tmp_target, "w",
@@ -350,48 +329,6 @@ def build_road_system(out_dir: Path, road=None, force: bool = False, log=print) 
     return [(path, built), (ssp, written)]
 
 
-def read_build_info(path: Path) -> dict:
-    with zipfile.ZipFile(path) as z:
-        return json.loads(z.read(BUILD_INFO))
-
-
 __all__ = ["FMUS", "FmuSpec", "build_fmu", "build_all", "complete_model_description",
-           "source_hash", "read_build_info", "ROAD_FMU", "ROAD_TABLE", "DEFAULT_ROAD",
+           "source_hash", "ROAD_FMU", "ROAD_TABLE", "DEFAULT_ROAD",
            "default_road", "road_table_bytes", "build_road_fmu", "build_road_system"]
-
-
-# ----------------------------------------------------------------------------- the command
-
-def add_parser(sub) -> None:
-    """``mr-cosim build``."""
-    from cosim.cli.common import DEFAULT_FMU_DIR
-    p = sub.add_parser("build", help="build the FMUs into fmus/ (only what changed)",
-                       description="Build the four FMUs with pythonfmu, the SSP systems "
-                                   "FullVehicle.ssp and FullVehicleRoad.ssp, and, with a C "
-                                   "compiler, the native twins into fmus/native/ and their "
-                                   "systems; only what changed since the last build.")
-    p.add_argument("--out", default=str(DEFAULT_FMU_DIR), help="output folder (default: fmus)")
-    p.add_argument("--force", action="store_true", help="rebuild even if up to date")
-    p.add_argument("--road-mode", default=DEFAULT_ROAD["mode"],
-                   choices=("delayed", "independent", "coherent"),
-                   help="the road the self-contained FullVehicleRoad.ssp (and its native "
-                        "twin) plays back: ISO 8608 class D, 40 km/h, seed 1, 20 s, with the "
-                        "rear wheels on the front tracks delayed (default, the paper's), four "
-                        "independent tracks, or coherent left and right tracks")
-    p.set_defaults(func=_cmd_build)
-
-
-def _cmd_build(args) -> int:
-    from cosim.car.system import build_system_ssp
-    out = Path(args.out)
-    build_all(out, force=args.force)
-    path, written = build_system_ssp(out)
-    print(f"{'built     ' if written else 'up to date'} {path}")
-    road = None
-    if args.road_mode != DEFAULT_ROAD["mode"]:
-        from cosim.car.road import generate_road
-        road = generate_road(**{**DEFAULT_ROAD, "mode": args.road_mode})
-    build_road_system(out, road=road, force=args.force)
-    from cosim.build.native import build_native_all
-    build_native_all(out, force=args.force)
-    return 0

@@ -78,9 +78,9 @@ def make_parser(between=None):
 
 #: The modules of the commands, in the order of ``mr-cosim --help``.
 _COMMAND_MODULES = tuple(f"cosim.{m}" for m in (
-    "build.python_fmus", "cli.run", "studies.compare", "cli.plot", "studies.modes",
+    "cli.build", "cli.run", "studies.compare", "cli.plot", "studies.modes",
     "studies.damper_loops", "studies.damper_identification", "validate.core", "cli.sweep",
-    "studies.bench", "build.export", "studies.twins", "cli.docs", "studies.inverse"))
+    "studies.bench", "cli.export", "studies.twins", "cli.docs", "studies.inverse"))
 
 
 #: Exit codes: 0 done, 1 the work failed (an FMU, the disk, a busy folder), 2 bad input,

@@ -18,7 +18,8 @@ import zipfile
 import numpy as np
 import pytest
 
-from cosim.build.export import add_parser, container_names, exchange_order, export_system
+from cosim.build.export import container_names, exchange_order, export_system
+from cosim.cli.export import add_parser
 from cosim.car.road import generate_road
 from cosim.car.system import SCENARIOS, SYSTEM_COMPONENTS
 from cosim.engine.system import Connection

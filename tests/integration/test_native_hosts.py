@@ -46,7 +46,8 @@ from test_export import (ACCELERATIONS, CORNERS, FORCES, NO_LAG, STATES, _contai
                          _ours)
 from test_interop import SIGNALS
 
-from cosim.build.export import add_parser, export_system
+from cosim.build.export import export_system
+from cosim.cli.export import add_parser
 from cosim.car.road import generate_road
 from cosim.car.system import NATIVE_ROAD_SYSTEM_NAME, NATIVE_SYSTEM_NAME, ROAD_SSP_FILE_NAME
 

@@ -4,7 +4,8 @@ import zipfile
 
 import pytest
 
-from cosim.build.python_fmus import BUILD_INFO, FMUS, build_fmu, read_build_info, source_hash
+from cosim.build.common import BUILD_INFO, read_build_info
+from cosim.build.python_fmus import FMUS, build_fmu, source_hash
 
 
 @pytest.mark.fmu
