@@ -53,7 +53,7 @@ from cosim.car.road_spectra import ISO8608_G0
 __all__ = ["RUN_FIELDS", "DEFAULTS", "ALIASES", "ALPHA_STUDY", "METRIC_NAMES", "Dimension",
            "parse_values", "parse_seeds", "load_config", "known_name", "normalise_spec",
            "fmu_parameters", "canonical", "run_key", "expand", "swept_names", "validate",
-           "scalar"]
+           "scalar", "dimension_from_value", "toml_load"]
 
 #: The run-level fields of every run spec, in the order of the results table.
 RUN_FIELDS = ("scenario", "seed", "road_class", "speed_kmh", "duration", "step", "road_mode",
@@ -130,7 +130,7 @@ def parse_values(name: str, text) -> Dimension:
     ``"combined"`` one value. Numbers, ``true``/``false`` and strings are recognised.
     """
     if not isinstance(text, str):
-        return _dimension_from_value(name, text)
+        return dimension_from_value(name, text)
     text = text.strip()
     if not text:
         raise UsageError(f"{name}: no value given")
@@ -151,7 +151,7 @@ def parse_values(name: str, text) -> Dimension:
     return Dimension(name, values)
 
 
-def _dimension_from_value(name: str, value) -> Dimension:
+def dimension_from_value(name: str, value) -> Dimension:
     """A TOML value: a scalar, a list, or a table {start, stop, num} / {low, high}."""
     if isinstance(value, dict):
         keys = set(value)
@@ -251,7 +251,9 @@ def _check_count(what: str, n: int) -> None:
                          f"{ENV_MAX_RUNS}")
 
 
-def _toml_load(path: Path) -> dict:
+def toml_load(path: Path) -> dict:
+    """The TOML file at ``path`` as a dict; a `UsageError` naming the file where it is not
+    UTF-8 or not TOML (or where tomli is missing on Python 3.10)."""
     try:
         import tomllib  # Python >= 3.11
     except ModuleNotFoundError:  # pragma: no cover - Python 3.10
@@ -299,7 +301,7 @@ def load_config(path) -> dict:
     the same way.
     """
     path = Path(path)
-    data = _toml_load(path)
+    data = toml_load(path)
     if isinstance(data.get("sweep"), dict):
         data = {**{k: v for k, v in data.items() if k != "sweep"}, **data["sweep"]}
     out = {"dimensions": {}}
@@ -307,7 +309,7 @@ def load_config(path) -> dict:
         if key in data:
             out[key] = data.pop(key)
     for name, value in _flatten(data).items():
-        out["dimensions"][name] = _dimension_from_value(name, value)
+        out["dimensions"][name] = dimension_from_value(name, value)
     return out
 
 
@@ -449,7 +451,7 @@ def expand(dimensions, samples: Optional[int] = None, sample_seed: int = 0) -> L
             continue
         name = RENAME.get(known_name(name), name)
         dim = value if isinstance(value, Dimension) else (
-            parse_values(name, value) if isinstance(value, str) else _dimension_from_value(name, value))
+            parse_values(name, value) if isinstance(value, str) else dimension_from_value(name, value))
         dims[name] = Dimension(name, dim.values, dim.low, dim.high)
     lists = [d for d in dims.values() if not d.is_range]
     ranges = [d for d in dims.values() if d.is_range]

@@ -180,11 +180,11 @@ def load_study(path) -> StudyConfig:
     ``use_observer``, ``road_mode``; a list, one value, or ``{start, stop, num}``); a
     ``[refine]`` table (``combos``, ``points``). Anything else is an error naming it."""
     from cosim.car.road import ROAD_MODES
-    from cosim.runs.spec import _dimension_from_value, _toml_load, parse_seeds
+    from cosim.runs.spec import dimension_from_value, toml_load, parse_seeds
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"{path}: no such study file")
-    data = _toml_load(path)
+    data = toml_load(path)
     kw = {}
     for key, value in data.items():
         if key == "grid":
@@ -194,7 +194,7 @@ def load_study(path) -> StudyConfig:
                 if name not in _GRID:
                     raise UsageError(f"{path}: unknown grid entry {name!r}; use "
                                      f"{', '.join(_GRID)}")
-                values = _dimension_from_value(name, v).values
+                values = dimension_from_value(name, v).values
                 if not values:
                     raise UsageError(f"{path}: grid.{name} must be a list of values")
                 kw[name] = tuple(_typed(f"grid.{name}", x, _GRID[name]) for x in values)
