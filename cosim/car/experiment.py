@@ -8,8 +8,9 @@
 
 What makes a system of FMUs the car is defined here, once: its corners and component
 names, the Gauss-Seidel order and what a run records by default (in
-:mod:`cosim.car.constants`), how a road feeds the system's inputs (``road_FL`` ... ``road_RR``), and the paper's metrics and the ISO 2631-1
-comfort figures as observers of the run (:class:`cosim.car.metrics.MetricsObserver`,
+:mod:`cosim.car.constants`), how a road feeds the system's inputs (``road_FL`` ...
+``road_RR``), and the paper's metrics and the ISO 2631-1 comfort figures as observers of
+the run (:class:`cosim.car.metrics.MetricsObserver`,
 :class:`cosim.car.comfort.ComfortObserver`). :func:`run` is a thin call on
 :class:`cosim.engine.execution.Execution`, which knows none of it.
 """

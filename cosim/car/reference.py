@@ -17,8 +17,8 @@ Continuous part (state ``s = [x, I]``, 14 + 4)
   the right-hand side is smooth on every piece solve_ivp integrates);
 - the damper forces, from the state at every right-hand-side evaluation: eq. (11),
   ``F = alpha(I) tanh(beta v + delta sign(x)) + c(I) v + k x + f0`` with ``x, v = G x`` the
-  deflection and its rate (:func:`cosim.car.reference_model.mr_force_array` is ``damper_fmu.physics.mr_force`` on
-  arrays), or ``F = passive_damping v`` in passive mode.
+  deflection and its rate (:func:`cosim.car.reference_model.mr_force_array` is
+  ``damper_fmu.physics.mr_force`` on arrays), or ``F = passive_damping v`` in passive mode.
 
 The term ``delta sign(x)`` and sticking
 ---------------------------------------
@@ -34,10 +34,10 @@ The reference integrates that limit:
   which is eq. (11) exactly while ``x`` keeps its sign; a zero crossing inside a piece is
   detected (end values and a cubic Hermite bound on the piece), located on solve_ivp's dense
   output (brentq) and the integration restarts there on the other side;
-- a crossing slower than :data:`cosim.car.reference_model.STICK_SPEED` (1e-4 m/s) where the damper can hold the
-  corner *sticks* it: ``x = v = 0`` (a plastic impact removes the residual rate, below
-  0.02 N*s), the damper force is the constraint force that keeps ``v' = 0``; at ``t = 0``
-  every MR corner starts stuck (the car is at rest);
+- a crossing slower than :data:`cosim.car.reference_model.STICK_SPEED` (1e-4 m/s) where
+  the damper can hold the corner *sticks* it: ``x = v = 0`` (a plastic impact removes the
+  residual rate, below 0.02 N*s), the damper force is the constraint force that keeps
+  ``v' = 0``; at ``t = 0`` every MR corner starts stuck (the car is at rest);
 - a stuck corner is released, on the side the force pushes it, when its constraint force
   leaves the band ``f0 +- alpha(I) tanh(delta)`` that eq. (11) spans at ``x = v = 0``.
 

@@ -19,12 +19,12 @@ Left and right.  `generate_road` has three modes (details there): "delayed" (the
 two independent tracks left and right, the rear wheels on the front tracks delayed by
 wheelbase / v; "independent", four independent tracks; and "coherent", left and right
 tracks whose coherence is that of an isotropic road surface (Dodds & Robson 1973,
-`cosim.car.road_spectra.isotropic_cross_ratio`), the rear wheels again on the front tracks delayed.  Each eq. (10)
-track wanders 4.0 cm RMS (class D) over tens of metres, so independent left and right
-tracks differ by sqrt(2) times that, 5.7 cm RMS, over the 1.6 m track width: a
-quasi-static roll input that measured roads do not have (they are coherent between the
-wheel paths at long wavelengths and incoherent at short ones).  On the coherent road the
-difference is 1.75 cm RMS (tests/unit/test_road.py).
+`cosim.car.road_spectra.isotropic_cross_ratio`), the rear wheels again on the front tracks
+delayed.  Each eq. (10) track wanders 4.0 cm RMS (class D) over tens of metres, so
+independent left and right tracks differ by sqrt(2) times that, 5.7 cm RMS, over the
+1.6 m track width: a quasi-static roll input that measured roads do not have (they are
+coherent between the wheel paths at long wavelengths and incoherent at short ones).  On the
+coherent road the difference is 1.75 cm RMS (tests/unit/test_road.py).
 
 Default: "delayed".  Decision: the shipped configuration is the paper's stated setup, and
 the paper (Sec. II.B) gives the road of *one single wheel* by eq. (10) and then "two
@@ -65,7 +65,8 @@ __all__ = [
 ]
 
 # Corner order of every 4-vector and of the columns of `RoadProfile.tracks`, and the CSV
-# column names of the four tracks: cosim.car.constants.CORNERS and cosim.car.constants.TRACK_COLUMNS.
+# column names of the four tracks: cosim.car.constants.CORNERS and
+# cosim.car.constants.TRACK_COLUMNS.
 #: CSV column names of a two-track (left/right) measured profile.
 SIDE_COLUMNS = ("road_left", "road_right")
 
@@ -229,7 +230,8 @@ def coherent_tracks(
     * the stationary sampled eq. (10) track (an AR(1) sequence, `road_model_track`) has the
       one-sided PSD, on f in [0, 1 / (2 dt)],
       S(f) = 2 dt sigma**2 (1 - phi**2) / (1 - 2 phi cos(2 pi f dt) + phi**2), which is
-      the continuous G(f) of `cosim.car.road_spectra.road_model_psd` summed over its aliases f + j / dt;
+      the continuous G(f) of `cosim.car.road_spectra.road_model_psd` summed over its
+      aliases f + j / dt;
     * the cross-spectrum of the sampled tracks is likewise C(f) = sum_j gamma G(|f + j/dt|),
       summed over the aliases while gamma is not negligible (gamma G <= G: 0 <= C <= S);
     * A gets the PSD C, B_L and B_R each S - C: each track has the PSD S, the pair the
