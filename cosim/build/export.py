@@ -27,7 +27,7 @@ The export keeps ``binaries/<platform>/`` only for those
 ``mr-cosim validate`` checks the same of any fmpy container ("container platforms"). The
 Python components are pythonfmu FMUs, whose library has two defects that crashed hosts of
 the container; the components work around both themselves
-(``fmi_slave_support.guard_the_host``, docs/interop.md).
+(``cosim.build.fmi_glue.slave.guard_the_host``, docs/interop.md).
 
 The container's variables:
 

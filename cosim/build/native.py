@@ -4,10 +4,10 @@ Each Python FMU (``cosim.build.python_fmus``) has a twin in plain C99 with the s
 runtime dependency beyond libc and libm, for hosts that are not Python (Modelica and
 Simulink tools, C++ masters, the FMU Compliance Checker). A twin is made of
 
-- the shared FMI 2.0 glue, ``src/fmi_native/fmi2_glue.c`` (every ``fmi2*`` function, the
+- the shared FMI 2.0 glue, ``cosim/build/fmi_glue/fmi2_glue.c`` (every ``fmi2*`` function, the
   calling-sequence state machine, FMU states, logging), written once for the four FMUs;
 - the model, ``src/<package>/native/<script>.c``: the physics, with no FMI symbol
-  (``src/fmi_native/mr_model.h`` is the interface between the two);
+  (``cosim/build/fmi_glue/mr_model.h`` is the interface between the two);
 - ``mr_variables.h``, generated here from the Python twin's completed model description,
   which `cosim.build.python_fmus` wrote from the FMU's one variable table (``VARIABLES``): value
   references, types, causalities, start values, declared min/max, and the physics' own
@@ -44,7 +44,7 @@ from pathlib import Path
 from typing import Callable, Optional
 from xml.etree import ElementTree as ET
 
-import fmi_native
+from cosim.build import fmi_glue
 from cosim.errors import MrCosimError
 from cosim.engine.lifecycle import temporary_directory
 from cosim.build import common
@@ -306,7 +306,7 @@ def compile_shared_library(compiler: str, source_dir: Path, output: Path,
 
 def _sources(spec: NativeSpec, header: str) -> dict:
     """``{file name: bytes}`` of the FMU's ``sources/`` folder."""
-    files = {name: (Path(fmi_native.SOURCE_DIR) / name).read_bytes() for name in GLUE_FILES}
+    files = {name: (Path(fmi_glue.SOURCE_DIR) / name).read_bytes() for name in GLUE_FILES}
     model = spec.model_path()
     files[model.name] = model.read_bytes()
     files[VARIABLES_HEADER] = header.encode()
@@ -330,7 +330,7 @@ def native_hash(spec: NativeSpec, python_xml: bytes, data_files: dict, compiler:
     h = hashlib.sha256()
     h.update(re.sub(rb'generationDateAndTime="[^"]*"', b"", python_xml))
     for name in GLUE_FILES:
-        h.update(name.encode() + b"\0" + (Path(fmi_native.SOURCE_DIR) / name).read_bytes())
+        h.update(name.encode() + b"\0" + (Path(fmi_glue.SOURCE_DIR) / name).read_bytes())
     h.update(spec.model_path().read_bytes())
     h.update(Path(__file__).read_bytes())
     h.update(Path(common.__file__).read_bytes())

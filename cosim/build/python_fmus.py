@@ -3,7 +3,7 @@
 pythonfmu's generated ``modelDescription.xml`` lacks units, min/max/nominal, output
 dependencies and ``InitialUnknowns`` (``fmpy.validation.validate_fmu`` reports the missing
 ``ModelStructure/InitialUnknowns`` of every pythonfmu 0.7 FMU). Each slave declares
-its interface once, as a ``VARIABLES`` table of ``fmi_slave_support.Var``; this module
+its interface once, as a ``VARIABLES`` table of ``cosim.build.fmi_glue.slave.Var``; this module
 reads that table and writes the missing parts, so that ``fmpy.validation.validate_fmu``
 reports no problem.
 
@@ -28,7 +28,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from xml.etree import ElementTree as ET
 
-import fmi_slave_support
+from cosim.build.fmi_glue import slave
 from cosim.build import common
 from cosim.build.common import BUILD_INFO, built_hash, project_version, xml_bytes
 from cosim.engine.lifecycle import temporary_directory
@@ -81,7 +81,7 @@ def source_hash(spec: FmuSpec, data_files: dict = None) -> str:
     for path in _source_files(spec):
         h.update(path.relative_to(pkg).as_posix().encode())
         h.update(path.read_bytes())
-    h.update(Path(fmi_slave_support.__file__).read_bytes())
+    h.update(Path(slave.__file__).read_bytes())
     h.update(Path(__file__).read_bytes())
     h.update(Path(common.__file__).read_bytes())
     h.update(repr((spec, pythonfmu.__version__)).encode())
@@ -109,7 +109,7 @@ def complete_model_description(xml: bytes, variables, guid: str, version: str) -
         raise RuntimeError(f"variables declared but not registered: {sorted(missing)}")
 
     used_units = []
-    enumerations = {}  # SimpleType name -> fmi_slave_support.Enumeration, in first use order
+    enumerations = {}  # SimpleType name -> cosim.build.fmi_glue.slave.Enumeration, in first use order
     for sv in scalars:
         var = table[sv.get("name")]
         if var.type == "Enumeration":
@@ -132,7 +132,7 @@ def complete_model_description(xml: bytes, variables, guid: str, version: str) -
     units = ET.Element("UnitDefinitions")
     for name in used_units:
         unit = ET.SubElement(units, "Unit", name=name)
-        exponents = fmi_slave_support.UNITS[name]
+        exponents = slave.UNITS[name]
         ET.SubElement(unit, "BaseUnit", {k: str(v) for k, v in exponents.items()})
     position = list(root).index(root.find("CoSimulation")) + 1
     root.insert(position, units)
@@ -229,7 +229,7 @@ def build_fmu(spec: FmuSpec, out_dir: Path, force: bool = False,
                         ignore=shutil.ignore_patterns("__pycache__", "*.pyc", "native"))
         script = stage / f"{spec.script}.py"
         shutil.move(staged_pkg / f"{spec.script}.py", script)
-        shutil.copy2(fmi_slave_support.__file__, staged_pkg / "_fmi.py")  # vendored copy
+        shutil.copy2(slave.__file__, staged_pkg / "_fmi.py")  # vendored copy
         requirements = stage / "requirements.txt"
         requirements.write_text(
             f"# run-time requirements of {spec.class_name}\n"

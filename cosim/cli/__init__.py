@@ -20,8 +20,8 @@ outside this package (but ``__main__`` modules) imports it. The console script i
 ``bench``            ``mr-cosim bench``
 ``twins``            ``mr-cosim twins``
 ``docs``             ``mr-cosim docs`` and ``mr-cosim variables``
+``build``            ``mr-cosim build``: the FMUs, the native twins and the SSP systems
+``export``           ``mr-cosim export-system``: the car as one container FMU
+``validate``         ``mr-cosim validate``: its options, output and exit codes
 ===================  =====================================================================
-
-The commands ``build``, ``validate`` and ``export-system`` are registered from their own
-layers' modules (`cosim.build.python_fmus`, `cosim.validation.core`, `cosim.build.export`).
 """

@@ -1,5 +1,5 @@
 /*
- * cosim.engine._stepcore: the fixed-step co-simulation loop of cosim.engine.algorithm, in C.
+ * _mrsc_stepcore: the fixed-step co-simulation loop of cosim.engine.algorithm, in C.
  *
  * The loop that cosim/engine/algorithm.py runs in Python (Gauss-Seidel with midpoint
  * extrapolation of lagging inputs, or Jacobi), over a block of steps, calling the FMUs'
@@ -507,12 +507,12 @@ static PyMethodDef methods[] = {
 };
 
 static struct PyModuleDef module = {
-    PyModuleDef_HEAD_INIT, "cosim.engine._stepcore",
+    PyModuleDef_HEAD_INIT, "_mrsc_stepcore",
     "The fixed-step loop of cosim.engine.algorithm in C (same numbers, less overhead).", -1, methods,
     NULL, NULL, NULL, NULL,
 };
 
-PyMODINIT_FUNC PyInit__stepcore(void)
+PyMODINIT_FUNC PyInit__mrsc_stepcore(void)
 {
     return PyModule_Create(&module);
 }

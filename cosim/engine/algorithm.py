@@ -268,13 +268,19 @@ CORES = ("auto", "c", "python")
 
 
 def compiled_core():
-    """The C loop (``cosim.engine._stepcore``, built from ``cosim/engine/_stepcore.c`` when
-    the package is installed), or None where it was not built (no C compiler)."""
+    """The C loop (the extension ``_mrsc_stepcore``, built from ``cosim/engine/_stepcore.c``
+    when the package is installed), or None where it was not built (no C compiler).
+
+    It is a top-level module, not ``cosim.engine._stepcore``: the README's test command
+    (``python -m pytest`` at the root of a checkout) imports ``cosim`` from the checkout, which
+    comes first on ``sys.path``, and pip puts a compiled extension only into site-packages;
+    a module of ``cosim.engine`` would be missing there, a top-level one is found either
+    way. The ``_mrsc`` prefix is the project's."""
     try:
-        from cosim.engine import _stepcore
+        import _mrsc_stepcore
     except ImportError:
         return None
-    return _stepcore
+    return _mrsc_stepcore
 
 
 def check_core(core: str) -> None:
@@ -283,7 +289,7 @@ def check_core(core: str) -> None:
     if core not in CORES:
         raise UsageError(f"core must be one of {', '.join(CORES)} but was {core!r}")
     if core == "c" and compiled_core() is None:
-        raise UsageError("core 'c': the compiled loop cosim.engine._stepcore is not installed (pip "
+        raise UsageError("core 'c': the compiled loop _mrsc_stepcore is not installed (pip "
                          "install . builds it; it needs a C compiler); core 'auto' or "
                          "'python' runs the same loop in Python")
 
@@ -365,7 +371,7 @@ class _PythonLoop:
 
 
 class _CoreLoop:
-    """The same loop in C: the routes flattened into the arrays ``cosim.engine._stepcore.run``
+    """The same loop in C: the routes flattened into the arrays ``_mrsc_stepcore.run``
     reads (see ``cosim/engine/_stepcore.c``); the extrapolation history is handed back to the
     routes at the end, as the Python loop would have left it."""
 

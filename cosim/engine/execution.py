@@ -492,7 +492,7 @@ class Execution:
     output_interval : float, default ``step``
         Recording interval [s], a whole number of steps.
     core : "auto", "c" or "python"
-        The stepping loop: in C (``cosim.engine._stepcore``), in Python, or in C where it is
+        The stepping loop: in C (``_mrsc_stepcore``), in Python, or in C where it is
         installed. Both give the same numbers bit for bit.
     replace : dict, optional
         ``{"component": "Other.fmu"}``: another FMU in place of a component. Its interface

@@ -77,7 +77,7 @@ class Callbacks:
 # goes (in a Python host it holds nothing: the interpreter was running before it), the
 # pointer is empty, and at exit the destructor and the hook both find nothing to release.
 # A later instance makes a new PyState (pythonfmu does that whenever the pointer is empty).
-# The project's own FMUs release it themselves too, in any host (fmi_slave_support's
+# The project's own FMUs release it themselves too, in any host (cosim.build.fmi_glue.slave's
 # guard_the_host, docs/interop.md); this stays for pythonfmu FMUs that are not ours.
 _python_lock = threading.Lock()
 _python_instances: dict = {}  # library handle -> instances made by instantiate_python_fmu

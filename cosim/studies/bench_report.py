@@ -22,7 +22,7 @@ def table(f: dict) -> str:
                      f"{100 * r['roll_acc_rms_rel_error']:+.2f} | "
                      f"{100 * r['body_acc_rms_series_rel_error']:.1f} |")
     o = f["overhead"]
-    loop = {"c": "in C (cosim.engine._stepcore)", "python": "in Python (the C loop is not installed)"}
+    loop = {"c": "in C (_mrsc_stepcore)", "python": "in Python (the C loop is not installed)"}
     lines += ["", f"Times: best of {f['master']['repeats']} runs; wall time is the whole run "
                   f"(reading the SSP, loading, stepping, closing); us/step is the stepping alone; the stepping loop runs "
                   f"{loop.get(f.get('loop'), f.get('loop'))}.",

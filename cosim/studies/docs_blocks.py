@@ -29,7 +29,7 @@ from typing import Callable, Optional
 
 from cosim.build.python_fmus import FMUS
 from cosim.errors import UsageError
-from fmi_slave_support import item_list
+from cosim.build.fmi_glue.slave import item_list
 
 
 def _slave_class(spec):

@@ -178,7 +178,7 @@ class SuspensionController(Fmi2Slave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        guard_the_host(self, kwargs)  # pythonfmu 0.7.0 defects (fmi_slave_support)
+        guard_the_host(self, kwargs)  # pythonfmu 0.7.0 defects (cosim.build.fmi_glue.slave)
         cp, op = laws.ControllerParams(), obs.ObserverParams()
         self.strategy = int(cp.strategy)
         self.alpha, self.i_min, self.i_max, self.gamma = cp.alpha, cp.i_min, cp.i_max, cp.gamma

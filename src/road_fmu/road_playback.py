@@ -36,7 +36,7 @@ class RoadPlayback(Fmi2Slave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        guard_the_host(self, kwargs)  # pythonfmu 0.7.0 defects (fmi_slave_support)
+        guard_the_host(self, kwargs)  # pythonfmu 0.7.0 defects (cosim.build.fmi_glue.slave)
         self._table = read_table(os.path.join(self.resources, TABLE_FILE))
         meta = self._table.meta
         source = meta.get("source") or "road profile"

@@ -102,7 +102,7 @@ class VehiclePlant(Fmi2Slave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        guard_the_host(self, kwargs)  # pythonfmu 0.7.0 defects (fmi_slave_support)
+        guard_the_host(self, kwargs)  # pythonfmu 0.7.0 defects (cosim.build.fmi_glue.slave)
         defaults = physics.VehicleParams()
         for f in fields(defaults):
             setattr(self, f.name, getattr(defaults, f.name))

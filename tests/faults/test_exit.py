@@ -1,7 +1,7 @@
 """A process that ran Python FMUs ends cleanly: no abort at exit.
 
 The FMUs themselves release pythonfmu's state before its library's destructor runs
-(fmi_slave_support.guard_the_host): valgrind's memcheck finds no access to freed memory
+(cosim.build.fmi_glue.slave.guard_the_host): valgrind's memcheck finds no access to freed memory
 in the library at the exit of fmpy's simulate_fmu, where it found one before (below).
 The master's own release (cosim.engine.fmi) stays for pythonfmu FMUs that are not ours.
 

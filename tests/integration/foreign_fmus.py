@@ -38,7 +38,7 @@ def compile_typed_echo(library: Path, stop_time: float = ECHO_DEFAULT_STOP_TIME,
                        extra_flags=()) -> Path:
     """Compiles typed_echo.c into the shared library ``library``; ``stop_time`` is the start
     value of the parameter stop_time (a compile-time define)."""
-    import fmi_native
+    from cosim.build import fmi_glue
     from cosim.build.native import find_compiler
     compiler = find_compiler()
     if compiler is None:
@@ -46,7 +46,7 @@ def compile_typed_echo(library: Path, stop_time: float = ECHO_DEFAULT_STOP_TIME,
     defines = [] if stop_time == ECHO_DEFAULT_STOP_TIME else [f"-DECHO_STOP_TIME={stop_time!r}"]
     library.parent.mkdir(parents=True, exist_ok=True)
     result = subprocess.run([compiler, *C_FLAGS, "-shared", "-fPIC", *defines, *extra_flags,
-                             f"-I{fmi_native.SOURCE_DIR}", str(ECHO_SOURCE), "-o", str(library)],
+                             f"-I{fmi_glue.SOURCE_DIR}", str(ECHO_SOURCE), "-o", str(library)],
                             capture_output=True, text=True)
     if result.returncode != 0:
         raise RuntimeError(f"compiling {ECHO_SOURCE.name} failed:\n{result.stderr}")

@@ -306,8 +306,7 @@ def test_export_system_command_writes_a_valid_fmu(system_ssp, tmp_path, capsys):
 CLEAN_SCRIPT = """
 import importlib.util, json, sys
 sys.path[:0] = sys.argv[2].split({sep!r})
-for mod in ("vehicle_fmu", "damper_fmu", "controller_fmu", "road_fmu", "fmi_slave_support",
-            "cosim"):
+for mod in ("vehicle_fmu", "damper_fmu", "controller_fmu", "road_fmu", "cosim"):
     assert importlib.util.find_spec(mod) is None, mod + " is importable: not a clean Python"
 from fmpy import simulate_fmu
 container, road = sys.argv[1].split({sep!r})

@@ -48,7 +48,7 @@ def test_runtime_requirements_are_declared_inside_the_fmu(fmu_dir, name, expecte
         text = z.read("resources/requirements.txt").decode()
         assert expected in text
         # the shared FMI layer is vendored under the FMU's own package name
-        assert any(n.endswith("_fmi.py") and "fmi_slave_support" not in n for n in z.namelist())
+        assert any(n.endswith("_fmi.py") and "fmi_glue" not in n for n in z.namelist())
         vendored = [n for n in z.namelist() if n.endswith("/_fmi.py")][0]
         assert "class ErrorLatch" in z.read(vendored).decode()
 
@@ -212,7 +212,7 @@ def test_out_of_range_current_is_clamped_with_a_warning(fmu_dir):
 CLEAN_SCRIPT = textwrap.dedent("""
     import importlib.util, sys
     sys.path[:0] = sys.argv[2].split('{sep}')
-    for mod in ("vehicle_fmu", "damper_fmu", "controller_fmu", "fmi_slave_support", "cosim"):
+    for mod in ("vehicle_fmu", "damper_fmu", "controller_fmu", "cosim"):
         assert importlib.util.find_spec(mod) is None, mod + " is importable: not a clean Python"
     from fmpy import read_model_description, extract
     from fmpy.fmi2 import FMU2Slave
@@ -239,7 +239,7 @@ CLEAN_SCRIPT = textwrap.dedent("""
 def test_fmus_run_in_a_python_without_the_project(fmu_dir, tmp_path):
     """The FMUs in a Python that has fmpy and nothing of this project, which exits cleanly:
     pythonfmu 0.7.0's library writes into freed memory at exit unless the FMU released its
-    state first (fmi_slave_support.guard_the_host); with glibc's per-thread cache off the
+    state first (cosim.build.fmi_glue.slave.guard_the_host); with glibc's per-thread cache off the
     free chunks that write hits are list chunks, so an FMU without the guard aborts this
     child ("corrupted double-linked list") in some heap layouts: 10 of 10 runs with the
     FMUs in a folder of one such path length, 0 of 10 with the guard."""

@@ -265,12 +265,12 @@ def test_typed_echo_is_clean_under_valgrind(tmp_path):
     """A C host (foreign_fixtures/echo_host.c) drives every function of TypedEcho under
     valgrind memcheck: no invalid access, no leak."""
     from cosim.build.native import find_compiler
-    import fmi_native
+    from cosim.build import fmi_glue
     compiler = find_compiler()
     library = compile_typed_echo(tmp_path / "TypedEcho.so", extra_flags=["-g", "-O0"])
     host = tmp_path / "echo_host"
     subprocess.run([compiler, "-std=c99", "-g", "-Wall", "-Wextra", "-pedantic", "-Werror",
-                    f"-I{fmi_native.SOURCE_DIR}", str(ECHO_SOURCE.parent / "echo_host.c"),
+                    f"-I{fmi_glue.SOURCE_DIR}", str(ECHO_SOURCE.parent / "echo_host.c"),
                     str(library), f"-Wl,-rpath,{tmp_path}", "-o", str(host)],
                    check=True, capture_output=True)
     run = subprocess.run(["valgrind", "--error-exitcode=99", "--leak-check=full",

@@ -61,7 +61,7 @@ SSV = f"""<?xml version="1.0" encoding="UTF-8"?>
 
 def build_integrator(out: Path) -> Path:
     """The C FMU: the fixture's model on the shared glue, compiled here."""
-    import fmi_native
+    from cosim.build import fmi_glue
     from cosim.build.native import (GLUE_FILES, compile_shared_library, find_compiler,
                                     platform_folder, variables_header)
     compiler = find_compiler()
@@ -73,7 +73,7 @@ def build_integrator(out: Path) -> Path:
     src = stage / "sources"
     src.mkdir(parents=True)
     for name in GLUE_FILES:
-        shutil.copy(Path(fmi_native.SOURCE_DIR) / name, src / name)
+        shutil.copy(Path(fmi_glue.SOURCE_DIR) / name, src / name)
     shutil.copy(FIXTURES / "integrator.c", src / "integrator.c")
     (src / "mr_variables.h").write_text(variables_header(xml, guid))
     folder, suffix = platform_folder()

@@ -230,7 +230,7 @@ def test_the_compiled_stepping_loop_is_installed():
     # a C compiler still installs the package, which is why this test says it plainly
     from cosim.engine.algorithm import compiled_core
     assert compiled_core() is not None, (
-        "cosim.engine._stepcore is not importable: install the package (pip install .) with a C "
+        "_mrsc_stepcore is not importable: install the package (pip install .) with a C "
         "compiler; without it the master runs its stepping loop in Python, about 2 x slower")
 
 

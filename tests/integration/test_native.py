@@ -244,7 +244,7 @@ def test_a_step_that_cannot_be_taken_gets_one_answer_from_both_twins(fmu_dir, na
                                                                     name):
     """fmi2DoStep before initialisation, in initialization mode, after terminate, or with a
     step size that is not > 0: fmi2Discard from the Python twin (pythonfmu, through our
-    src/fmi_slave_support.py) and from the native twin (src/fmi_native/fmi2_glue.c), the
+    cosim/build/fmi_glue/slave.py) and from the native twin (cosim/build/fmi_glue/fmi2_glue.c), the
     same message logged with status fmi2Error, the state unchanged; FMI 2.0.4, 2.1.3 lists
     fmi2Discard for fmi2DoStep (a plain pythonfmu FMU answers fmi2OK to all of these)."""
     from fmu_helpers import Instance
@@ -488,10 +488,10 @@ def c_host(tmp_path_factory):
     """The C host of native_fixtures/host.c, compiled against the FMI 2.0 headers."""
     if not HAVE_CC:
         pytest.skip("no C compiler")
-    import fmi_native
+    from cosim.build import fmi_glue
     out = tmp_path_factory.mktemp("host") / "host"
     proc = subprocess.run([find_compiler(), "-std=c99", "-Wall", "-Wextra", "-pedantic",
-                           "-Werror", "-O1", "-g", "-I", str(fmi_native.SOURCE_DIR),
+                           "-Werror", "-O1", "-g", "-I", str(fmi_glue.SOURCE_DIR),
                            str(FIXTURES / "host.c"), "-o", str(out), "-ldl"],
                           capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr

@@ -70,7 +70,7 @@ from array import array
 deps, ssp, n_steps, step, names, out = sys.argv[1:7]
 sys.path[:0] = deps.split({sep!r})
 project = [m for m in ("cosim", "fmpy", "vehicle_fmu", "damper_fmu", "controller_fmu",
-                       "road_fmu", "fmi_slave_support", "fmi_native")
+                       "road_fmu")
            if importlib.util.find_spec(m) is not None]
 assert not project, f"importable here: {{project}}: not a Python without the project"
 from libcosimpy.CosimExecution import CosimExecution
@@ -203,7 +203,7 @@ def test_libcosim_gives_the_same_numbers_on_the_native_and_the_python_system(
     import numpy
     deps = _deps(tmp_path / "deps", [libcosimpy, numpy])  # the Python FMUs need numpy
     # the Python FMUs release pythonfmu's state before its teardown could abort the child
-    # at exit (fmi_slave_support.guard_the_host): it must exit cleanly too
+    # at exit (cosim.build.fmi_glue.slave.guard_the_host): it must exit cleanly too
     python = _libcosim_child(native_fmus / ROAD_SSP_FILE_NAME, deps, round(T_PYTHON / H),
                              SIGNALS, tmp_path)
     print(f"\nlibcosim on the Python system: exit status {python['_child']['exit_status']}")
@@ -417,14 +417,14 @@ int main(int argc, char **argv) {
 @pytest.fixture(scope="module")
 def c_host(native_fmus, tmp_path_factory):
     """`C_HOST`, compiled (native_fmus: a C compiler is there)."""
-    import fmi_native
+    from cosim.build import fmi_glue
 
     from cosim.build.native import find_compiler
     work = tmp_path_factory.mktemp("c_host")
     host = work / "host"
     (work / "host.c").write_text(C_HOST)
     proc = subprocess.run([find_compiler(), "-std=c99", "-Wall", "-Wextra", "-Werror", "-O1",
-                           "-I", str(fmi_native.SOURCE_DIR), str(work / "host.c"),
+                           "-I", str(fmi_glue.SOURCE_DIR), str(work / "host.c"),
                            "-o", str(host), "-ldl"], capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr
     return host

@@ -162,10 +162,10 @@ def test_the_native_container_carries_each_components_win64_dll(native_fmus, tmp
 # ----------------------------------------------------------------------------- the host
 
 def _compile(compiler, sources, out, *flags):
-    import fmi_native
+    from cosim.build import fmi_glue
     libraries = [f for f in flags if f.startswith("-l")]
     command = [compiler, "-std=c99", "-Wall", "-Wextra", "-pedantic", "-Werror", "-O2",
-               "-ffp-contract=off", "-I", str(fmi_native.SOURCE_DIR),
+               "-ffp-contract=off", "-I", str(fmi_glue.SOURCE_DIR),
                *[f for f in flags if f not in libraries], *map(str, sources), "-o", str(out),
                *libraries]
     proc = subprocess.run(command, capture_output=True, text=True)

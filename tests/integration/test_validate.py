@@ -215,7 +215,7 @@ def test_the_native_fmus_pass_with_no_warning(native_fmus, tmp_path):
         assert checks["simulation"]["message"].startswith(
             f"{n} steps of {float(de.get('stepSize')):g} s from t=0 to 20 s (DefaultExperiment)")
         # the glue refuses a step with fmi2Discard, as the Python twins do, and an unknown
-        # value reference with fmi2Error (src/fmi_native/fmi2_glue.c)
+        # value reference with fmi2Error (cosim/build/fmi_glue/fmi2_glue.c)
         for probe in ("doStep before initialisation", "doStep after terminate",
                       "negative step size"):
             assert "returned fmi2Discard" in checks[probe]["message"], (f["path"], probe)

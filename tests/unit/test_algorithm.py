@@ -208,7 +208,7 @@ def test_core_names_are_checked():
 
 
 def _core_arguments(**changes):
-    """A one-route plan for cosim.engine._stepcore.run whose pointers are not called (n = 0) unless
+    """A one-route plan for _mrsc_stepcore.run whose pointers are not called (n = 0) unless
     a test asks for steps; every array as run_steps builds it."""
     z = np.zeros
     args = dict(ptrs=np.ones((1, 10), dtype=np.uint64),

@@ -58,7 +58,7 @@ _PYTHONFMU_XML = b"""<?xml version="1.0" encoding="UTF-8"?>
 
 
 def _mode_table(start_items=(("slow", 1), ("fast", 2), ("off", 5)), type_name="Mode"):
-    from fmi_slave_support import Enumeration, Item, Var
+    from cosim.build.fmi_glue.slave import Enumeration, Item, Var
     mode = Enumeration(type_name, tuple(Item(n, v, f"{n} mode") for n, v in start_items),
                        "Operating mode")
     return (Var("mode", "parameter", None, "Mode", type="Enumeration", enumeration=mode),
@@ -103,7 +103,7 @@ def test_an_enumeration_is_declared_as_fmi_2_0_4_section_2_2_3_writes_it(tmp_pat
 
 
 def test_an_enumeration_the_standard_does_not_allow_is_not_built(tmp_path):
-    from fmi_slave_support import Enumeration, Item, Var
+    from cosim.build.fmi_glue.slave import Enumeration, Item, Var
     with pytest.raises(RuntimeError, match=r"mode: start value 3 is not an item of Mode"):
         _completed(tmp_path, start=3)  # FMI 2.0.4 2.2.7: the start value is an item
     with pytest.raises(RuntimeError, match=r"type name 'k' is the name of a variable"):

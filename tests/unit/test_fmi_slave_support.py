@@ -1,4 +1,4 @@
-"""The fast get/set paths of fmi_slave_support against pythonfmu's own per-variable loops
+"""The fast get/set paths of cosim.build.fmi_glue.slave against pythonfmu's own per-variable loops
 (the independent implementation), on the damper and vehicle slaves in-process."""
 import math
 
@@ -97,7 +97,7 @@ def test_the_logger_is_pointed_at_a_copy_of_the_hosts_callbacks():
 
     import pythonfmu
 
-    from fmi_slave_support import _own_callbacks
+    from cosim.build.fmi_glue.slave import _own_callbacks
     if pythonfmu.__version__ != "0.7.0":
         pytest.skip(f"the layout is known for pythonfmu 0.7.0, not {pythonfmu.__version__}")
     logger, text, host = _fake_pythonfmu_logger(b"damper_FL")

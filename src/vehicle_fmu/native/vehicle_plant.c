@@ -3,7 +3,7 @@
  *
  * It mirrors src/vehicle_fmu/physics.py (state_space, output_matrices, expm,
  * discretize_zoh, PlantModel) formula for formula, and holds no FMI symbol: the shared
- * glue (src/fmi_native/fmi2_glue.c) calls the mr_model_* functions of mr_model.h.
+ * glue (cosim/build/fmi_glue/fmi2_glue.c) calls the mr_model_* functions of mr_model.h.
  *
  * Conventions (physics.py's docstring):
  * - vertical displacements positive up, from the static equilibrium under gravity;

@@ -3,7 +3,7 @@
  *     dy/dt = u,   y(0) = y0
  *
  * stepped exactly for an input held over the step: y(t + h) = y(t) + h * u. A model of
- * the project's shared FMI 2.0 glue (src/fmi_native/mr_model.h): no FMI symbol here.
+ * the project's shared FMI 2.0 glue (cosim/build/fmi_glue/mr_model.h): no FMI symbol here.
  */
 #include "mr_variables.h"
 

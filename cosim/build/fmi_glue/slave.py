@@ -220,7 +220,7 @@ class ErrorLatch:
         pythonfmu 0.7.0 itself keeps no state machine: a plain slave answers fmi2OK to a
         step before initialisation, after terminate or with a negative size, and its
         ``fmi2DoStep`` can only return fmi2OK, fmi2Discard or (for an exception) fmi2Fatal.
-        fmi2Discard is the refusal both twins give (src/fmi_native/fmi2_glue.c answers the
+        fmi2Discard is the refusal both twins give (cosim/build/fmi_glue/fmi2_glue.c answers the
         same calls with it and the same message)."""
         if self.phase == "stepping" and 0.0 < step_size < _INF and not self.errors:
             return False  # the usual case, decided in one test

@@ -638,7 +638,7 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
      * stepping state with the reason kept: every fmi2DoStep is then refused with fmi2Discard
      * and that reason, until fmi2Reset. That is the answer the Python twins can give
      * (pythonfmu 0.7.0 has no path from Python to an fmi2Error return: see
-     * src/fmi_slave_support.py), so both twins answer one value alike, at the same call. */
+     * cosim/build/fmi_glue/slave.py), so both twins answer one value alike, at the same call. */
     if (mr_model_exit_initialization(&I->m) >= MR_ERROR) {
         strcpy(I->refusal, I->standing[0] != '\0'     ? I->standing
                            : I->last_error[0] != '\0' ? I->last_error
