@@ -171,30 +171,18 @@ def _folder_map() -> list:
     return entries
 
 
-def _tracked(folder: str) -> list:
-    proc = subprocess.run(["git", "ls-files", folder], cwd=ROOT, capture_output=True, text=True)
-    if proc.returncode != 0 or not proc.stdout.strip():
-        pytest.skip("not a git checkout: the tracked files are unknown")
-    return proc.stdout.split()
-
-
-@pytest.mark.subprocess
-def test_the_folder_map_lists_every_file_under_src_and_cosim():
-    from fnmatch import fnmatch
-    entries = _folder_map()
-
-    def listed(path: str) -> bool:
-        """An entry names the file (or a pattern of it), or the file's folder is an entry
-        whose text names the file (or a pattern of it): ``src/road_fmu/  table.py: ...``."""
-        name = path.rsplit("/", 1)[-1]
-        for entry, text in entries:
-            if fnmatch(path, entry):
-                return True
-            if entry.endswith("/") and path.startswith(entry) and any(
-                    fnmatch(name, token) for token in re.findall(r"[\w*]+\.[\w*]+", text)):
-                return True
-        return False
-    missing = [p for p in _tracked("src") + _tracked("cosim") if not listed(p)]
+def test_the_folder_map_is_the_layer_map():
+    """At most 25 lines, naming every package of src/ and every module and package at the
+    top of cosim/ (each package's own table, checked by tests/unit/test_layers.py, names
+    its modules)."""
+    entries = [entry for entry, _ in _folder_map()]
+    assert len(entries) <= 25, f"the folder map has {len(entries)} lines"
+    wanted = [f"src/{p.name}/" for p in sorted((ROOT / "src").iterdir())
+              if (p / "__init__.py").exists()]
+    wanted += [f"cosim/{p.name}" + ("/" if p.is_dir() else "")
+               for p in sorted((ROOT / "cosim").iterdir())
+               if p.suffix == ".py" or (p / "__init__.py").exists()]
+    missing = [w for w in wanted if w not in entries]
     assert not missing, f"add to the README's folder map: {missing}"
 
 

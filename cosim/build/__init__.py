@@ -13,5 +13,7 @@ The modules, one reason to change each:
 ``native``       the native twins: mr_variables.h, their modelDescription.xml, the
                  compilers (linux64, win64)
 ``export``       the system of an SSP as one FMI 2.0 container FMU (fmpy)
+``fmi_glue/``    the FMI glue the FMUs share, Python and C (its ``__init__`` has its
+                 table); vendored into each FMU, imported by none of the above at run time
 ===============  =====================================================================
 """
