@@ -339,7 +339,7 @@ def export_system(out, system=None, scenario: Optional[str] = "combined",
         Unknown scenario, a step that is not > 0, connections to system outputs, an
         algebraic loop of direct feed-through (see `exchange_order`), or with ``native`` a
         component that is a Python FMU.
-    cosim.engine.system.SystemDescriptionError
+    cosim.errors.SystemDescriptionError
         The system does not fit its FMUs.
     """
     from fmpy import read_model_description

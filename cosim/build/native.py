@@ -45,7 +45,7 @@ from typing import Callable, Optional
 from xml.etree import ElementTree as ET
 
 import fmi_native
-from cosim.errors import MrCosimError
+from cosim.errors import CompileError
 from cosim.engine.lifecycle import temporary_directory
 from cosim.build.python_fmus import (BUILD_INFO, FMUS, ROAD_FMU, ROAD_TABLE, FmuSpec, _built_hash,
                          _project_version)
@@ -291,10 +291,6 @@ def platform_folder() -> tuple:
     raise RuntimeError(f"native FMUs are not built on {system}")
 
 
-class CompileError(MrCosimError, RuntimeError):
-    """The C compiler failed; the message holds its output."""
-
-
 def compile_shared_library(compiler: str, source_dir: Path, output: Path,
                            flags=CFLAGS, extra=()) -> None:
     """Compile every ``.c`` file of ``source_dir`` into the shared library ``output``."""
@@ -440,5 +436,5 @@ def build_native_all(fmu_dir: Path, force: bool = False, log=print) -> list:
 __all__ = ["NATIVE_DIR", "NATIVE_FMUS", "NATIVE_ROAD", "NativeSpec", "CFLAGS", "GLUE_FILES",
            "WIN64_COMPILER", "WIN64_FLAGS", "find_win64_compiler",
            "variables_header", "native_model_description", "find_compiler",
-           "platform_folder", "compile_shared_library", "CompileError", "build_native_fmu",
+           "platform_folder", "compile_shared_library", "build_native_fmu",
            "build_native_all", "native_dir"]

@@ -46,7 +46,8 @@ from typing import Dict, Optional, Tuple
 
 from cosim.car.experiment import CORNERS
 from cosim.engine.system import (FMU_TYPE, SSD_FILE_NAME, Component, Connection, System,
-                          SystemDescriptionError, check_system)
+                                 check_system)
+from cosim.errors import SystemDescriptionError
 
 __all__ = [
     "CORNERS",
@@ -648,7 +649,7 @@ def write_system_ssp(fmu_dir: Path, out: Optional[Path] = None) -> Path:
     """Write ``fmu_dir / "FullVehicle.ssp"`` (or ``out``) and return its path.
 
     The file is rewritten only if its bytes would change; `build_system_ssp` also says
-    whether it was. Raises `cosim.engine.system.SystemDescriptionError` when the FMUs do not fit
+    whether it was. Raises `cosim.errors.SystemDescriptionError` when the FMUs do not fit
     the system.
     """
     return build_system_ssp(fmu_dir, out)[0]

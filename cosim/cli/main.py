@@ -129,9 +129,9 @@ def console() -> int:
 def _main(argv=None) -> int:
     import signal
 
-    from cosim.errors import MrCosimError, UsageError
-    from cosim.engine.lifecycle import (Interrupted, check_signals, deferred_signals, exit_code,
-                                 note_signal, os_error_message, pending_signal)
+    from cosim.errors import Interrupted, MrCosimError, UsageError
+    from cosim.engine.lifecycle import (check_signals, deferred_signals, exit_code, note_signal,
+                                        os_error_message, pending_signal)
     prog = "mr-cosim"
     args = None
     try:

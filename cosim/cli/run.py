@@ -114,8 +114,8 @@ def _cmd_run(args) -> int:
     """Any FMI 2.0 co-simulation SSP; the car (a system with a ``vehicle`` component) gets
     its road, its default recording and its metrics (cosim.car.experiment)."""
     from cosim.car import experiment as car
-    from cosim.engine.algorithm import CosimError
-    from cosim.engine.lifecycle import Interrupted, exit_code
+    from cosim.errors import CosimError, Interrupted
+    from cosim.engine.lifecycle import exit_code
     from cosim.engine.execution import Execution, TableInputs, run_guarded
     from cosim.figures.style import check_dpi
     out = Path(args.out)

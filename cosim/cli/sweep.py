@@ -11,8 +11,7 @@ from typing import Dict
 
 from cosim.car.experiment import DEFAULT_SYSTEM
 from cosim.cli.common import split_assignment
-from cosim.errors import UsageError
-from cosim.engine.lifecycle import Interrupted
+from cosim.errors import Interrupted, UsageError
 from cosim.runs.cache import CACHE_DIR, Cache
 from cosim.runs.cluster import check_scheduler, check_workers, default_workers
 from cosim.studies.sweep.runner import run_sweep

@@ -46,37 +46,14 @@ from typing import Protocol, Sequence
 
 import numpy as np
 
-from cosim.errors import MrCosimError, UsageError
-from cosim.engine.fmi import STATUS_NAMES, Callbacks, free_python_fmu, instantiate_python_fmu
-from cosim.engine.fmi import instantiate as fmi_instantiate
+from cosim.errors import CosimError, Terminated, UsageError
+from cosim.engine.fmi import (Callbacks, free_python_fmu, instantiate as fmi_instantiate,
+                              instantiate_python_fmu)
 from cosim.engine.lifecycle import check_signals
 
 log = logging.getLogger("cosim")
 
 ALGORITHMS = ("gauss-seidel", "jacobi")
-
-
-class CosimError(MrCosimError, RuntimeError):
-    """An FMU call failed; the message names the instance, the function, the time and the
-    FMU's own log text."""
-
-    def __init__(self, instance: str, function: str, status: int, time: float, log_text: str):
-        self.instance, self.function, self.status, self.time = instance, function, status, time
-        self.log_text = log_text
-        name = STATUS_NAMES[status] if 0 <= status < len(STATUS_NAMES) else f"status {status}"
-        text = f"{instance}: {function} failed with status {name} at t={time:.6g} s"
-        super().__init__(f"{text}: {log_text}" if log_text else text)
-
-
-class Terminated(Exception):
-    """An FMU ended the simulation itself: its fmi2DoStep returned fmi2Discard and
-    ``fmi2GetBooleanStatus(fmi2Terminated)`` says true (FMI 2.0 §4.2.3). Not an error: the
-    run ends at ``time``, the last communication point every slave completed."""
-
-    def __init__(self, instance: str, time: float, last_successful: float | None = None):
-        self.instance, self.time, self.last_successful = instance, time, last_successful
-        super().__init__(f"{instance} ended the simulation at t={time:.6g} s (fmi2DoStep "
-                         "returned fmi2Discard and fmi2Terminated is true)")
 
 
 class Slave(Protocol):

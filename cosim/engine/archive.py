@@ -64,9 +64,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import List, Optional
 
-from cosim.errors import UsageError
+from cosim.errors import ArchiveError, CorruptArchiveError, UsageError
 
-__all__ = ["ArchiveError", "CorruptArchiveError", "Limits", "current_limits", "read_size",
+__all__ = ["Limits", "current_limits", "read_size",
            "check_archive", "extract",
            "DEFAULT_MAX_UNPACKED_BYTES", "DEFAULT_MAX_COMPRESSION_RATIO", "LARGE_ENTRY_BYTES",
            "ENV_MAX_UNPACKED_BYTES", "ENV_MAX_COMPRESSION_RATIO", "format_bytes"]
@@ -84,19 +84,6 @@ _EOCD = b"PK\x05\x06"
 _EOCD64 = b"PK\x06\x06"
 _LOCATOR64 = b"PK\x06\x07"
 _LOCAL = b"PK\x03\x04"
-
-
-class ArchiveError(UsageError):
-    """An archive that is refused: ``label`` names the file, ``reason`` says why."""
-
-    def __init__(self, label: str, reason: str):
-        self.label = str(label)
-        self.reason = reason
-        super().__init__(f"{self.label}: {reason}")
-
-
-class CorruptArchiveError(ArchiveError, zipfile.BadZipFile):
-    """Not a zip archive, or a truncated or corrupt one (also a ``zipfile.BadZipFile``)."""
 
 
 @dataclass(frozen=True)

@@ -29,18 +29,17 @@ from typing import Optional, Protocol, Sequence
 
 import numpy as np
 
-from cosim.engine.algorithm import (ALGORITHMS, CosimError, FmuSlave, Route, SystemInputs, Terminated,
-                             check_core, initialise, lagging_inputs, log, read_outputs,
-                             run_steps)
-from cosim.errors import UsageError
-from cosim.engine.lifecycle import (Interrupted, OutputFolder, check_signals, deferred_signals,
-                             os_error_message, temporary_directory, write_whole)
+from cosim.engine.algorithm import (ALGORITHMS, FmuSlave, Route, SystemInputs, check_core,
+                                    initialise, lagging_inputs, log, read_outputs, run_steps)
+from cosim.errors import (CosimError, Diverged, Interrupted, ParameterError,
+                          SystemDescriptionError, Terminated, UsageError)
+from cosim.engine.lifecycle import (OutputFolder, check_signals, deferred_signals,
+                                    os_error_message, temporary_directory, write_whole)
 from cosim.engine.observers import (CsvRecorder, EnvelopeObserver, MemoryRecorder, ProgressObserver,
                              read_result_csv)
-from cosim.engine.params import ParameterError, finite, positive
-from cosim.engine.system import (SystemDescriptionError, _did_you_mean, _parameter_key, _split_name,
-                          binary_problems, check_system, open_system, parameter_problems,
-                          parameter_set)
+from cosim.engine.params import finite, positive
+from cosim.engine.system import (binary_problems, check_system, _did_you_mean, open_system,
+                                 _parameter_key, parameter_problems, parameter_set, _split_name)
 
 EXTRAPOLATIONS = ("midpoint", "none")
 
@@ -214,16 +213,6 @@ class RunResult:
 #: its accelerations below 1e3 m/s^2); a value beyond it is an unstable exchange or
 #: integration growing without bound, on its way to inf and NaN.
 DIVERGED_MAGNITUDE = 1e12
-
-
-class Diverged(CosimError):
-    """The run's values left the physical range (`divergence`); ``result`` holds what was
-    recorded, every series and the metrics that could be computed."""
-
-    def __init__(self, message: str, time: Optional[float] = None):
-        RuntimeError.__init__(self, message)  # no FMU call failed: none of CosimError's
-        self.instance = self.function = self.status = None
-        self.time, self.log_text = time, ""
 
 
 def divergence(display: Optional[dict], bound: float = DIVERGED_MAGNITUDE) -> Optional[dict]:
@@ -501,7 +490,7 @@ class Execution:
         FMU has a parameter of that name and dropped (logged) where it has not.
 
     Every bad value raises ``ValueError`` naming it, before the system is read; a system
-    that cannot run raises :class:`cosim.engine.system.SystemDescriptionError` listing every
+    that cannot run raises :class:`cosim.errors.SystemDescriptionError` listing every
     problem, before any FMU loads.
     """
 
@@ -616,10 +605,10 @@ class Execution:
         ``timed``: also measure the time spent inside the per-step FMI calls
         (``timing["fmi_s"]``).
 
-        Faults: an FMU that fails raises :class:`cosim.engine.algorithm.CosimError`; an
+        Faults: an FMU that fails raises :class:`cosim.errors.CosimError`; an
         operating-system error while the results are written (a full disk) raises that
         ``OSError``; SIGINT or SIGTERM during the run stops it after the current block of
-        steps and raises :class:`cosim.engine.lifecycle.Interrupted`. In these three cases the
+        steps and raises :class:`cosim.errors.Interrupted`. In these three cases the
         exception's ``result`` is the :class:`RunResult` up to there (``status`` "failed"
         or "interrupted"), the CSV ends at a whole row, every FMU is freed and every
         temporary folder removed. Everything else is refused before any FMU loads.

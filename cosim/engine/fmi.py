@@ -9,7 +9,8 @@ from fmpy import calloc, free
 from fmpy.fmi2 import (fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
 
-STATUS_NAMES = ("fmi2OK", "fmi2Warning", "fmi2Discard", "fmi2Error", "fmi2Fatal", "fmi2Pending")
+from cosim.errors import STATUS_NAMES
+
 
 # fmpy's native logger proxy (it expands the printf-style message) keeps ONE Python logger
 # for the whole process: the last one registered. So there is one logger here, and it

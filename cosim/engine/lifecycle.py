@@ -44,37 +44,17 @@ import time
 from pathlib import Path
 from typing import Iterator, Optional
 
-from cosim.errors import MrCosimError, UsageError
+from cosim.errors import Interrupted, OutputFolderBusy, OutputFolderRefused
 
-__all__ = ["Interrupted", "deferred_signals", "note_signal", "pending_signal", "check_signals",
+__all__ = ["deferred_signals", "note_signal", "pending_signal", "check_signals",
            "exit_code", "temporary_directory", "make_temporary_directory", "remove_stale_folders", "OutputFolder",
-           "OutputFolderBusy", "OutputFolderRefused", "write_whole", "os_error_message", "PREFIX"]
+           "write_whole", "os_error_message", "PREFIX"]
 
 #: Every temporary folder of the package starts with this.
 PREFIX = "mrsc_"
 _SIGNALS = (signal.SIGINT, signal.SIGTERM)
 _state = {"depth": 0, "pending": None, "previous": {}}
 _lock = threading.Lock()
-
-
-class Interrupted(KeyboardInterrupt):
-    """Work stopped by SIGINT or SIGTERM at a point where it could stop cleanly.
-
-    ``signal``: the signal's number; ``time``: the simulated time reached [s] (None where it
-    does not apply); ``result``: what was computed up to there (a ``RunResult`` for a run),
-    or None.
-    """
-
-    def __init__(self, signum: int, where: str = "", time: Optional[float] = None):
-        self.signal = int(signum)
-        self.time = time
-        self.result = None
-        name = signal.Signals(signum).name
-        super().__init__(f"interrupted by {name}" + (f" {where}" if where else ""))
-
-    @property
-    def signal_name(self) -> str:
-        return signal.Signals(self.signal).name
 
 
 def _note(signum, _frame):
@@ -202,13 +182,6 @@ def temporary_directory(kind: str, dir=None) -> Iterator[Path]:
 
 
 # ----------------------------------------------------------------------------- output folders
-
-class OutputFolderBusy(MrCosimError, RuntimeError):
-    """Another process holds the output folder."""
-
-
-class OutputFolderRefused(UsageError):
-    """The output folder cannot be used as it is (its lock file is a link, a folder...)."""
 
 
 def write_whole(path, text: str) -> Path:

@@ -26,18 +26,14 @@ import numbers
 import re
 from typing import Optional
 
-from cosim.errors import UsageError
+from cosim.errors import ParameterError, UsageError
 
-__all__ = ["Text", "ParameterError", "check_value", "parse_text", "describe_accepted",
+__all__ = ["Text", "check_value", "parse_text", "describe_accepted",
            "positive", "finite"]
 
 
 class Text(str):
     """A value given as text (the command line, a file), to be read as the variable's type."""
-
-
-class ParameterError(UsageError):
-    """A value that the variable does not accept."""
 
 
 _INTEGER = re.compile(r"^[+-]?\d+$")

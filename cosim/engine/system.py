@@ -34,8 +34,8 @@ from pathlib import Path
 from typing import Dict, Iterable, Iterator, List, Mapping, Optional, Tuple, Union
 from urllib.parse import unquote, urlparse
 
-from cosim.engine.archive import ArchiveError, CorruptArchiveError, check_archive, extract
-from cosim.errors import UsageError
+from cosim.engine.archive import check_archive, extract
+from cosim.errors import ArchiveError, CorruptArchiveError, SystemDescriptionError, UsageError
 
 __all__ = [
     "SSD_FILE_NAME",
@@ -191,22 +191,6 @@ class Problem:
         if self.element is None and self.connector is None:
             return self.message
         return f"{_dotted(self.element, self.connector)}: {self.message}"
-
-
-class SystemDescriptionError(UsageError):
-    """A system description that cannot be used; ``problems`` lists every reason.
-
-    The message names the file and gives one problem per line.
-    """
-
-    def __init__(self, path, problems: Iterable[Problem]):
-        self.path = None if path is None else Path(path)
-        self.problems = list(problems)
-        n = len(self.problems)
-        head = f"{self.path}: " if self.path is not None else ""
-        lines = [f"{head}{n} problem{'s' if n != 1 else ''} in the system description:"]
-        lines += [f"  {p}" for p in self.problems]
-        super().__init__("\n".join(lines))
 
 
 def _dotted(element: Optional[str], connector: Optional[str]) -> str:
@@ -662,7 +646,8 @@ def _item_values(components):
         var = (variables[element] or {}).get(variable)
         if var is None or var.type != "Enumeration":
             return text
-        from cosim.engine.params import ParameterError, check_value
+        from cosim.engine.params import check_value
+        from cosim.errors import ParameterError
         try:
             return check_value(var, text.strip(), name)
         except ParameterError:
@@ -683,7 +668,8 @@ def _checked_value(type_: str, text: str, name: str, where: str,
     if type_ == "Real":
         from types import SimpleNamespace
 
-        from cosim.engine.params import ParameterError, check_value, describe_accepted
+        from cosim.engine.params import check_value, describe_accepted
+        from cosim.errors import ParameterError
         var = SimpleNamespace(type="Real", min=None, max=None, name=name)
         try:
             check_value(var, value, name)
@@ -962,7 +948,8 @@ def parameter_problems(system: System, variables: Mapping, values: Mapping,
     component and variable: no component named, an unknown component or variable (with the
     closest name), a variable that is not a parameter, a value of the wrong type or
     outside the declared range (`cosim.engine.params.check_value`)."""
-    from cosim.engine.params import ParameterError, check_value
+    from cosim.engine.params import check_value
+    from cosim.errors import ParameterError
     start = {c.name: {} for c in system.components}
     fmu_of = {c.name: _rel(Path(c.fmu), Path(system.root)) for c in system.components}
     at = f" {where}" if where else ""

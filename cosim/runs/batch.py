@@ -22,7 +22,7 @@ of a run that ran (finished or failed in the run, not a task that died) is writt
 in strict JSON as soon as it arrives, and the record returned is the one written.
 
 Interrupts: inside `cosim.engine.lifecycle.deferred_signals` a SIGINT or SIGTERM raises
-`cosim.engine.lifecycle.Interrupted` between two completions (in-process: between two time steps
+`cosim.errors.Interrupted` between two completions (in-process: between two time steps
 of a run, `cosim.car.experiment.run`); the runs not done are cancelled and the cluster is closed
 by the ``with`` block. What was done stays in ``batch.records`` (job index -> record) and
 ``batch.n_submitted`` counts the runs that were sent.
@@ -211,7 +211,7 @@ class Batch:
         """The sliding window. A run whose task itself failed (a worker died, the package
         is missing on a worker) is recorded as failed but not cached, so that it is tried
         again next time. A signal noted meanwhile (`cosim.engine.lifecycle.pending_signal`)
-        raises `cosim.engine.lifecycle.Interrupted` between two completions; the runs not done
+        raises `cosim.errors.Interrupted` between two completions; the runs not done
         are cancelled."""
         from distributed import as_completed
 

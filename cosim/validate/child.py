@@ -1250,7 +1250,7 @@ def main(argv=None) -> int:
     with open(args.plan, encoding="utf-8") as f:
         plan = json.load(f)
     _LOG = _Log()
-    from cosim.engine.archive import ArchiveError
+    from cosim.errors import ArchiveError
     try:
         ctx = Context(args.fmu, args.workdir, plan)
     except ArchiveError as e:  # what unpacking found that the directory did not show

@@ -63,14 +63,13 @@ from typing import Callable, Dict, Iterable, List, Optional, Tuple
 from urllib.parse import unquote, urlparse
 from xml.sax.saxutils import escape as _xml_escape, quoteattr as _xml_attr
 
-from cosim.errors import MrCosimError, UsageError
+from cosim.errors import ToolError, UsageError
 from cosim.engine.system import _did_you_mean
 from cosim.validate.child import (CHECKS as BEHAVIOUR_SEVERITIES, GROUPS,
                                   MULTI_INSTANCE_GROUPS, PROBE_GROUPS)
 
 __all__ = ["validate", "check_fmu", "check_ssp", "format_file", "format_summary",
            "write_junit", "junit_xml", "severity_table", "add_parser", "main", "UsageError",
-           "ToolError",
            "STATIC_CHECKS", "BEHAVIOUR_CHECKS", "DERIVED_CHECKS", "FMU_CHECKS", "SSP_CHECKS",
            "SEVERITIES"]
 
@@ -85,11 +84,6 @@ SHORT_STEPS = 50                # steps of the compared runs (reset, state, inst
 
 # UsageError (cosim.errors): bad command-line input, a missing path, one that is neither
 # an FMU nor an SSP, an option out of range, an output that cannot be written (exit code 2).
-
-
-class ToolError(MrCosimError, RuntimeError):
-    """The checker itself failed while it ran (a temporary folder it cannot make, a report
-    it cannot write): exit code 3, never an FMU's error."""
 
 
 # --------------------------------------------------------------------------- severities
@@ -1208,7 +1202,8 @@ def _read_fmu_model(path: Path) -> Tuple[Optional[_Model], List[str]]:
     """The model description of an FMU file: (model, []) or (None, problems)."""
     from lxml import etree
 
-    from cosim.engine.archive import ArchiveError, check_archive
+    from cosim.engine.archive import check_archive
+    from cosim.errors import ArchiveError
     try:
         check_archive(path, kind="FMU")  # the limits before a byte is unpacked
         with zipfile.ZipFile(path) as z:
@@ -1229,7 +1224,8 @@ def _static_checks(path: Path, out: _Checks):
     from lxml import etree
     import fmpy
 
-    from cosim.engine.archive import ArchiveError, CorruptArchiveError, check_archive
+    from cosim.engine.archive import check_archive
+    from cosim.errors import ArchiveError, CorruptArchiveError
 
     t = time.perf_counter()
     try:  # cosim.engine.archive's rules: a whole zip archive, safe entries, the unpacking limits
@@ -2345,7 +2341,8 @@ def _check_value(where, par, v: _Var, model: _Model, units, problems, conversion
 
 
 def _mrcosim_check(path: Path, out: _Checks) -> None:
-    from cosim.engine.system import SystemDescriptionError, open_system
+    from cosim.engine.system import open_system
+    from cosim.errors import SystemDescriptionError
     t = time.perf_counter()
     try:
         with open_system(path, check=True):
@@ -2385,8 +2382,8 @@ def check_ssp(path, *, label: Optional[str] = None, experiment: Experiment = Exp
         else:
             archive = True
             problem = None
-            from cosim.engine.archive import (ArchiveError, CorruptArchiveError, check_archive,
-                                       extract)
+            from cosim.engine.archive import check_archive, extract
+            from cosim.errors import ArchiveError, CorruptArchiveError
             try:  # cosim.engine.archive's rules, before a byte is unpacked and again while unpacking
                 infos = check_archive(path, kind="SSP")
                 if "SystemStructure.ssd" not in {i.filename for i in infos}:
@@ -2660,7 +2657,7 @@ def _cmd_validate(args) -> int:
         print(f"mr-cosim validate: error: the checker itself failed: {e}", file=sys.stderr)
         return 3
     except KeyboardInterrupt as e:
-        from cosim.engine.lifecycle import Interrupted
+        from cosim.errors import Interrupted
         if isinstance(e, Interrupted):
             raise  # the CLI's main says so and exits 128 + the signal's number
         print("mr-cosim validate: interrupted", file=sys.stderr)
@@ -2741,7 +2738,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 def main(argv=None) -> int:
     """``python -m cosim.validate.core PATH...`` (the same as ``mr-cosim validate``)."""
-    from cosim.engine.lifecycle import Interrupted, deferred_signals, exit_code
+    from cosim.engine.lifecycle import deferred_signals, exit_code
+    from cosim.errors import Interrupted
     parser = _configure(argparse.ArgumentParser(prog="mr-cosim validate"))
     args = parser.parse_args(argv)
     try:

@@ -95,7 +95,8 @@ def test_an_integer_parameter_must_fit_an_fmi2integer():
     # fmi2Integer is a 32-bit int (FMI 2.0.4, fmi2TypesPlatform.h): -2**31 .. 2**31 - 1
     from types import SimpleNamespace
 
-    from cosim.engine.params import ParameterError, check_value
+    from cosim.engine.params import check_value
+    from cosim.errors import ParameterError
     var = SimpleNamespace(name="c.n", type="Integer", min=None, max=None)
     assert check_value(var, 2 ** 31 - 1) == 2 ** 31 - 1
     assert check_value(var, -2 ** 31) == -2 ** 31

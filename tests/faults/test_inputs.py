@@ -70,7 +70,8 @@ def isolated_tmp(own_tmp, monkeypatch):
 def test_a_zip_bomb_ssp_is_refused_from_its_directory_before_a_byte_is_written(
         system_ssp, tmp_path, isolated_tmp, monkeypatch):
     from cosim.engine import archive
-    from cosim.engine.system import SystemDescriptionError, open_system
+    from cosim.engine.system import open_system
+    from cosim.errors import SystemDescriptionError
     bomb = _bomb(system_ssp, tmp_path / "bomb.ssp")
     assert bomb.stat().st_size < 3 * 1024 ** 2  # a small file...
 
@@ -90,7 +91,8 @@ def test_a_zip_bomb_ssp_is_refused_from_its_directory_before_a_byte_is_written(
 
 def test_the_limits_are_settable_and_the_total_is_checked_too(system_ssp, tmp_path,
                                                               monkeypatch):
-    from cosim.engine.archive import ArchiveError, check_archive
+    from cosim.engine.archive import check_archive
+    from cosim.errors import ArchiveError
     bomb = _bomb(system_ssp, tmp_path / "bomb.ssp")
     monkeypatch.setenv("MRSC_MAX_COMPRESSION_RATIO", "5000")
     assert len(check_archive(bomb)) == len(zipfile.ZipFile(system_ssp).infolist()) + 1
@@ -112,7 +114,8 @@ def test_the_limits_are_settable_and_the_total_is_checked_too(system_ssp, tmp_pa
 
 
 def test_many_small_entries_are_held_to_the_ratio_as_a_whole(tmp_path):
-    from cosim.engine.archive import LARGE_ENTRY_BYTES, ArchiveError, check_archive
+    from cosim.engine.archive import LARGE_ENTRY_BYTES, check_archive
+    from cosim.errors import ArchiveError
     path = tmp_path / "many.zip"
     with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as z:
         for k in range(8):
@@ -125,7 +128,7 @@ def test_many_small_entries_are_held_to_the_ratio_as_a_whole(tmp_path):
 def test_a_zip_bomb_fmu_in_an_ssp_is_refused_before_any_fmu_loads(system_ssp, tmp_path,
                                                                   isolated_tmp):
     from cosim.car.experiment import run
-    from cosim.engine.system import SystemDescriptionError
+    from cosim.errors import SystemDescriptionError
 
     def bomb_fmu(data: bytes) -> bytes:
         buffer = io.BytesIO(data)
@@ -146,7 +149,8 @@ def test_a_zip_bomb_fmu_in_an_ssp_is_refused_before_any_fmu_loads(system_ssp, tm
 
 def test_a_lying_header_is_caught_while_writing_and_nothing_is_kept(tmp_path):
     """The directory says 1000 bytes; the deflate stream holds 10 MB."""
-    from cosim.engine.archive import ArchiveError, extract
+    from cosim.engine.archive import extract
+    from cosim.errors import ArchiveError
     data = bytes(10 * 1024 ** 2)
     path = tmp_path / "liar.zip"
     with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as z:
@@ -171,12 +175,13 @@ def test_a_lying_header_is_caught_while_writing_and_nothing_is_kept(tmp_path):
 def test_the_running_total_stops_an_archive_that_passes_the_limit(tmp_path):
     """The count while writing, against the limit, whatever the directory said."""
     from cosim.engine import archive
+    from cosim.errors import ArchiveError
     path = tmp_path / "a.zip"
     with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as z:
         z.writestr("a.bin", bytes(3 * 1024 ** 2))
     with zipfile.ZipFile(path) as z:
         info = z.getinfo("a.bin")
-        with pytest.raises(archive.ArchiveError, match=r"unpacks to more than the limit of "
+        with pytest.raises(ArchiveError, match=r"unpacks to more than the limit of "
                                                        r"4,194,304 bytes .*MRSC_MAX_UNPACKED"):
             archive._write_entry(z, info, tmp_path / "out.bin", "a.zip",
                                  archive.Limits(4 * 1024 ** 2, 1e9), written=2 * 1024 ** 2)
@@ -214,7 +219,8 @@ def _controller_end(ssp: Path) -> int:
 @pytest.mark.parametrize("cut", ["after_fmu", "at_fmu_end", "half", "last_byte"])
 def test_a_truncated_ssp_is_diagnosed_as_truncated_not_as_an_fmu(system_ssp, tmp_path,
                                                                  isolated_tmp, cut):
-    from cosim.engine.system import SystemDescriptionError, open_system
+    from cosim.engine.system import open_system
+    from cosim.errors import SystemDescriptionError
     raw = system_ssp.read_bytes()
     with zipfile.ZipFile(system_ssp) as z:
         assert z.getinfo("resources/SuspensionController.fmu").compress_type == 0
@@ -236,7 +242,8 @@ def test_a_truncated_ssp_is_diagnosed_as_truncated_not_as_an_fmu(system_ssp, tmp
 
 
 def test_a_truncated_fmu_is_named_by_the_check(system_ssp, tmp_path):
-    from cosim.engine.system import SystemDescriptionError, open_system
+    from cosim.engine.system import open_system
+    from cosim.errors import SystemDescriptionError
     ssp = _copy_zip(system_ssp, tmp_path / "s.ssp",
                     replace={"resources/MRDamper.fmu": lambda d: d[:len(d) // 2]})
     with pytest.raises(SystemDescriptionError) as caught:
@@ -264,7 +271,8 @@ def _symlink(name):
     (_symlink("resources/link"), "a symbolic link"),
 ])
 def test_refused_entry_names_are_named(tmp_path, entry, reason):
-    from cosim.engine.archive import ArchiveError, check_archive
+    from cosim.engine.archive import check_archive
+    from cosim.errors import ArchiveError
     path = tmp_path / "x.fmu"
     with zipfile.ZipFile(path, "w") as z:
         z.writestr("modelDescription.xml", b"<x/>")
@@ -277,7 +285,8 @@ def test_refused_entry_names_are_named(tmp_path, entry, reason):
 
 
 def test_an_ssp_with_an_absolute_entry_name_is_refused(system_ssp, tmp_path, isolated_tmp):
-    from cosim.engine.system import SystemDescriptionError, open_system
+    from cosim.engine.system import open_system
+    from cosim.errors import SystemDescriptionError
     ssp = _copy_zip(system_ssp, tmp_path / "abs.ssp", add=[("/tmp/evil.txt", b"x")])
     with pytest.raises(SystemDescriptionError, match=r"abs\.ssp: 1 problem.*\n  entry "
                                                      r"'/tmp/evil\.txt' is refused: an "
@@ -348,7 +357,8 @@ def test_a_value_that_is_not_finite_in_each_ssv_is_named(system_ssp, tmp_path, s
                                                         value):
     """Before: in the bound combined.ssv "parameter set name 'combined' is used by both
     resources/combined.ssv and resources/combined.ssv"; in passive.ssv it passed."""
-    from cosim.engine.system import SystemDescriptionError, open_system
+    from cosim.engine.system import open_system
+    from cosim.errors import SystemDescriptionError
     found = {}
 
     def poison(data: bytes) -> bytes:
@@ -369,7 +379,8 @@ def test_a_value_that_is_not_finite_in_each_ssv_is_named(system_ssp, tmp_path, s
 
 
 def test_a_parameter_set_named_twice_with_other_values_is_still_named(system_ssp, tmp_path):
-    from cosim.engine.system import SystemDescriptionError, open_system
+    from cosim.engine.system import open_system
+    from cosim.errors import SystemDescriptionError
 
     def rename(data: bytes) -> bytes:
         return data.replace(b'name="skyhook"', b'name="passive"', 1)
@@ -553,7 +564,7 @@ def test_the_api_takes_an_items_name_or_its_value_for_the_same_run(system_ssp):
 def test_the_api_refuses_a_wrong_name_with_a_parameter_error_listing_the_items(
         system_ssp, name, value, items):
     from cosim.car.experiment import run
-    from cosim.engine.params import ParameterError
+    from cosim.errors import ParameterError
     with pytest.raises(ParameterError) as caught:
         run(system_ssp, parameters={name: value}, **SHORT)
     assert str(caught.value) == _refusal(name, items, repr(value))
@@ -581,7 +592,7 @@ def test_an_ssv_gives_the_strategy_by_its_items_name(system_ssp, tmp_path):
 
 def test_an_ssv_with_a_wrong_name_is_refused_with_the_items(system_ssp, tmp_path, own_tmp):
     from cosim.car.experiment import run
-    from cosim.engine.system import SystemDescriptionError
+    from cosim.errors import SystemDescriptionError
     edited = _ssv_strategy(system_ssp, tmp_path, "hybrid", "hybrd")
     with pytest.raises(SystemDescriptionError) as caught:
         run(edited, scenario="combined", **SHORT)  # every set is checked, not just the one run

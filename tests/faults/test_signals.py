@@ -52,8 +52,7 @@ def test_in_the_api_the_interrupt_is_a_keyboard_interrupt_with_the_result(system
     import os
     import threading
 
-    from cosim.engine.algorithm import CosimError
-    from cosim.engine.lifecycle import Interrupted
+    from cosim.errors import CosimError, Interrupted
     from cosim.car.experiment import run
     csv = tmp_path / "timeseries.csv"
     stop = threading.Event()

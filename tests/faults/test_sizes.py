@@ -262,7 +262,8 @@ def test_a_padded_zip_bomb_is_refused_on_its_total(system_ssp, tmp_path):
     padding that keeps the whole archive under the ratio: refused by the total of the
     entries compressed above the ratio, before a byte is written. (40 entries here: the
     same shape, ten times smaller.)"""
-    from cosim.engine.archive import ArchiveError, check_archive
+    from cosim.engine.archive import check_archive
+    from cosim.errors import ArchiveError
     bomb = tmp_path / "padded.ssp"
     with zipfile.ZipFile(system_ssp) as zi, zipfile.ZipFile(bomb, "w") as zo:
         for info in zi.infolist():

@@ -369,7 +369,7 @@ def test_mr_cosim_run_ends_with_0_on_a_self_termination(typed_echo_fmu, python_f
 def test_a_connection_between_two_types_is_refused_before_loading(typed_echo_fmu,
                                                                  python_foreign_fmus, tmp_path):
     from cosim.engine.execution import simulate
-    from cosim.engine.system import SystemDescriptionError
+    from cosim.errors import SystemDescriptionError
     bad = SSD.replace('startConnector="count" endElement="echo" endConnector="n_in"',
                       'startConnector="count" endElement="echo" endConnector="b_in"')
     bad = bad.replace('<ssd:Connection startElement="source" startConnector="odd" '
@@ -405,7 +405,7 @@ def test_a_connection_between_two_types_is_refused_before_loading(typed_echo_fmu
 def test_what_cannot_be_converted_is_refused_by_name(typed_echo_fmu, python_foreign_fmus,
                                                      tmp_path, replace, message):
     from cosim.engine.execution import simulate
-    from cosim.engine.system import SystemDescriptionError
+    from cosim.errors import SystemDescriptionError
     path = edited_ssp(tmp_path / "bad.ssp", typed_echo_fmu, python_foreign_fmus, *replace)
     with pytest.raises(SystemDescriptionError, match=message):
         simulate(path, duration=0.2, step=H)

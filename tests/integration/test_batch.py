@@ -4,7 +4,7 @@ raised; identical jobs all run; the series come back and stay out of the cache."
 import numpy as np
 import pytest
 
-from cosim.engine.algorithm import CosimError
+from cosim.errors import CosimError
 from cosim.runs.batch import Batch, Job, run_batch
 from cosim.runs.cache import Cache
 

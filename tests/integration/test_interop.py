@@ -388,7 +388,8 @@ def test_the_archives_component_bindings_are_its_default_parameter_set(road_ssp)
 def test_a_component_binding_to_a_file_is_named(road_folder, tmp_path):
     import shutil
 
-    from cosim.engine.system import SystemDescriptionError, open_system
+    from cosim.engine.system import open_system
+    from cosim.errors import SystemDescriptionError
     folder = tmp_path / "edited"
     shutil.copytree(road_folder, folder)
     shutil.copy(folder / "resources" / "combined.ssv", folder / "resources" / "vehicle.ssv")

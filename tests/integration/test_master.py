@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cosim.engine.algorithm import CosimError
+from cosim.errors import CosimError
 from cosim.car.experiment import DEFAULT_RECORD, run
 from cosim.car.road import generate_road
 
@@ -92,7 +92,7 @@ def test_parameter_overrides_reach_the_fmus(system_ssp):
 
 
 def test_a_parameter_outside_its_declared_range_is_refused_before_any_fmu_loads(system_ssp):
-    from cosim.engine.params import ParameterError
+    from cosim.errors import ParameterError
     before = _leftover_run_folders()
     for value in (-3.0, 0.0):
         with pytest.raises(ParameterError, match=r"^vehicle.sprung_mass must be a finite number "

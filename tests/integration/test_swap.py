@@ -9,7 +9,7 @@ import pytest
 
 from cosim.car.experiment import run
 from cosim.car.road import generate_road
-from cosim.engine.system import SystemDescriptionError
+from cosim.errors import SystemDescriptionError
 
 pytestmark = pytest.mark.fmu
 FIXTURES = Path(__file__).parent / "swap_fixtures"

@@ -34,7 +34,7 @@ TABLE = [
 
 
 def _outcome(system, name, value):
-    from cosim.engine.algorithm import CosimError
+    from cosim.errors import CosimError
     from cosim.car.experiment import run
     from cosim.car.road import generate_road
     road = generate_road("D", 40.0, duration=0.02, dt=0.001, seed=1)

@@ -158,7 +158,7 @@ def test_midpoint_extrapolation_integrates_a_lagging_ramp_exactly(extrapolate, e
 
 
 def test_a_failing_slave_stops_the_loop_and_the_observers_keep_every_completed_step():
-    from cosim.engine.algorithm import CosimError
+    from cosim.errors import CosimError
 
     class Failing(Gain):
         def do_step(self, time, step):

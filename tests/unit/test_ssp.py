@@ -15,8 +15,9 @@ from cosim.car import system as ssp
 from cosim.car.system import (CONTROLLER_SIGNALS, DEFAULT_SCENARIO, FLAT_ROAD_SSD, SCENARIOS,
                        STRATEGIES, SYSTEM_COMPONENTS, SYSTEM_CONNECTIONS, SYSTEM_INPUTS,
                        build_system_ssp, write_system_ssp)
-from cosim.engine.system import (Component, Connection, Problem, System, SystemDescriptionError,
-                          check_system, open_system, parameter_set)
+from cosim.engine.system import (Component, Connection, Problem, System, check_system, open_system,
+                                 parameter_set)
+from cosim.errors import SystemDescriptionError
 
 pytestmark = pytest.mark.fmu
 CORNERS = ("FL", "FR", "RL", "RR")

@@ -15,7 +15,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Dict, List, Optional, Sequence
 
-from cosim.engine.lifecycle import Interrupted, check_signals, deferred_signals, pending_signal
+from cosim.engine.lifecycle import check_signals, deferred_signals, pending_signal
+from cosim.errors import Interrupted
 from cosim.runs.cache import Cache
 from cosim.runs.cluster import check_workers
 from cosim.studies.sweep.output import result_columns, table_row, write_table
@@ -76,7 +77,7 @@ def run_sweep(runs: Sequence[dict], system, out_dir, workers: Optional[int] = No
     completions, every `cosim.runs.batch.POLL_S`) and a KeyboardInterrupt stop the sweep: the
     pending runs are cancelled, the cluster is closed (its workers ended, its temporary
     folder removed), the table is written for the runs done, and a
-    `cosim.engine.lifecycle.Interrupted` (or the KeyboardInterrupt) is raised with ``result``
+    `cosim.errors.Interrupted` (or the KeyboardInterrupt) is raised with ``result``
     attached. The same call later computes only what is missing. A cache file that is not a record of its run is named in
     ``result.bad_records`` and the run computed again.
     """
