@@ -279,7 +279,7 @@ def _requirements(files: Dict[str, Path]) -> str:
 
 
 def _is_python_fmu(md) -> bool:
-    """A pythonfmu FMU (its binary embeds CPython), as `cosim.engine.algorithm.FmuSlave` tells."""
+    """A pythonfmu FMU (its binary embeds CPython), as `cosim.engine.fmu.FmuSlave` tells."""
     return (md.generationTool or "").startswith("PythonFMU")
 
 

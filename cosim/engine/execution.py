@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import contextlib
 import json
+import logging
 import math
 import os
 import shutil
@@ -29,8 +30,10 @@ from typing import Optional, Protocol, Sequence
 
 import numpy as np
 
-from cosim.engine.algorithm import (ALGORITHMS, FmuSlave, Route, SystemInputs, check_core,
-                                    initialise, lagging_inputs, log, read_outputs, run_steps)
+from cosim.engine.algorithm import (ALGORITHMS, Route, SystemInputs, initialise, lagging_inputs,
+                                    read_outputs, run_steps)
+from cosim.engine.fmu import FmuSlave
+from cosim.engine.core import check_core
 from cosim.errors import (CosimError, Diverged, Interrupted, ParameterError,
                           SystemDescriptionError, Terminated, UsageError)
 from cosim.engine.lifecycle import (OutputFolder, check_signals, deferred_signals,
@@ -40,6 +43,8 @@ from cosim.engine.observers import (CsvRecorder, EnvelopeObserver, MemoryRecorde
 from cosim.engine.params import finite, positive
 from cosim.engine.system import (binary_problems, check_system, _did_you_mean, open_system,
                                  _parameter_key, parameter_problems, parameter_set, _split_name)
+
+log = logging.getLogger("cosim")
 
 EXTRAPOLATIONS = ("midpoint", "none")
 

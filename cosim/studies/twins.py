@@ -75,7 +75,7 @@ def open_loop(fmu: Path, inputs: Dict[str, np.ndarray], parameters: dict, n_step
     from fmpy.fmi2 import FMU2Slave
 
     from cosim.engine.archive import extract
-    from cosim.engine.fmi import free_python_fmu, instantiate_python_fmu
+    from cosim.engine.fmu import free_python_fmu, instantiate_python_fmu
     from cosim.engine.lifecycle import make_temporary_directory
     md = read_model_description(str(fmu))
     python_fmu = (md.generationTool or "").startswith("PythonFMU")
@@ -83,7 +83,7 @@ def open_loop(fmu: Path, inputs: Dict[str, np.ndarray], parameters: dict, n_step
     inst = FMU2Slave(guid=md.guid, unzipDirectory=unzip,
                      modelIdentifier=md.coSimulation.modelIdentifier, instanceName="twin")
     try:
-        if python_fmu:  # counted: pythonfmu's PyState at process exit (cosim.engine.fmi)
+        if python_fmu:  # counted: pythonfmu's PyState at process exit (cosim.engine.fmu)
             instantiate_python_fmu(inst.dll, inst.instantiate)
         else:
             inst.instantiate()

@@ -231,7 +231,7 @@ class _Log:
     logger per process, so there is one here; it dispatches on the componentEnvironment
     pointer, which is unique per instance. A message whose componentEnvironment is not
     one this process gave to fmi2Instantiate breaks FMI 2.0.4 §2.1.5 and is reported as
-    such (cosim.engine.fmi's logger prints such messages instead, which a check cannot see).
+    such (cosim.engine.fmu's logger prints such messages instead, which a check cannot see).
     """
 
     def __init__(self):
@@ -536,8 +536,8 @@ class Instance:
         self.name_buffer = ctypes.create_string_buffer(self.name.encode())
         # a percent-encoded file URI; a pythonfmu FMU, which decodes nothing but %20 and
         # crashes on any other escape, gets its path with only the spaces encoded (the
-        # master does the same: cosim.engine.fmi.resource_location)
-        from cosim.engine.fmi import resource_location
+        # master does the same: cosim.engine.fmu.resource_location)
+        from cosim.engine.fmu import resource_location
         resources = resource_location(
             self.ctx.unzip, (self.ctx.md.generationTool or "").startswith("PythonFMU"))
         self.ctx.doing(f"fmi2Instantiate({self.name!r})")

@@ -3,12 +3,12 @@
 The FMUs themselves release pythonfmu's state before its library's destructor runs
 (fmi_slave_support.guard_the_host): valgrind's memcheck finds no access to freed memory
 in the library at the exit of fmpy's simulate_fmu, where it found one before (below).
-The master's own release (cosim.engine.fmi) stays for pythonfmu FMUs that are not ours.
+The master's own release (cosim.engine.fmu) stays for pythonfmu FMUs that are not ours.
 
 pythonfmu 0.7.0 writes into freed memory when the process exits (its library destructor
 resets a static shared_ptr that glibc's atexit handlers destroyed just before; see
-cosim.engine.fmi), and glibc aborts ("corrupted double-linked list") when that write hits a
-free chunk's list pointer. cosim.engine.fmi releases the pointer when the library's last
+cosim.engine.fmu), and glibc aborts ("corrupted double-linked list") when that write hits a
+free chunk's list pointer. cosim.engine.fmu releases the pointer when the library's last
 instance is freed. With glibc's per-thread cache off (``glibc.malloc.tcache_count=0``)
 freed chunks go straight to the lists, where the write breaks them: without the
 workaround 15 of 92 interrupted runs aborted so (10 of these 40), with it none of 80.
@@ -27,7 +27,7 @@ import pytest
 
 from fault_helpers import mr_cosim, wait_for_handler
 
-from cosim.engine import fmi
+from cosim.engine import fmu
 @pytest.mark.subprocess
 @pytest.mark.slow
 def test_interrupted_runs_end_without_an_abort(system_ssp, tmp_path, own_tmp, monkeypatch):
@@ -74,17 +74,17 @@ class _Hook:
 def test_the_python_state_goes_with_the_librarys_last_instance():
     lib, other = _Library(), _Library()
     for _ in range(4):  # four dampers, one library
-        fmi.instantiate_python_fmu(lib, lambda: None)
-    fmi.instantiate_python_fmu(other, lambda: None)
+        fmu.instantiate_python_fmu(lib, lambda: None)
+    fmu.instantiate_python_fmu(other, lambda: None)
     for _ in range(3):
-        fmi.free_python_fmu(lib, lambda: None)
+        fmu.free_python_fmu(lib, lambda: None)
     assert lib.released == 0, "released while an instance of the library lived"
-    fmi.free_python_fmu(lib, lambda: None)
+    fmu.free_python_fmu(lib, lambda: None)
     assert (lib.released, other.released) == (1, 0)
-    fmi.free_python_fmu(other, lambda: None)
+    fmu.free_python_fmu(other, lambda: None)
     assert other.released == 1
-    fmi.instantiate_python_fmu(lib, lambda: None)  # a later run makes a new one
-    fmi.free_python_fmu(lib, lambda: None)
+    fmu.instantiate_python_fmu(lib, lambda: None)  # a later run makes a new one
+    fmu.free_python_fmu(lib, lambda: None)
     assert lib.released == 2
 
 
@@ -94,20 +94,20 @@ def test_a_failed_instance_releases_the_state_made_for_it():
     def fail():
         raise RuntimeError("fmi2Instantiate returned NULL")
     with pytest.raises(RuntimeError):
-        fmi.instantiate_python_fmu(lib, fail)
+        fmu.instantiate_python_fmu(lib, fail)
     assert lib.released == 1
-    fmi.instantiate_python_fmu(lib, lambda: None)
+    fmu.instantiate_python_fmu(lib, lambda: None)
     with pytest.raises(RuntimeError):
-        fmi.instantiate_python_fmu(lib, fail)
+        fmu.instantiate_python_fmu(lib, fail)
     assert lib.released == 1, "released while another instance lived"
-    fmi.free_python_fmu(lib, lambda: None)
+    fmu.free_python_fmu(lib, lambda: None)
     assert lib.released == 2
 
 
 def test_a_pythonfmu_without_the_hook_is_freed_as_before():
     lib = _Library(hook=False)
-    fmi.instantiate_python_fmu(lib, lambda: None)
-    assert fmi.free_python_fmu(lib, lambda: 0) == 0
+    fmu.instantiate_python_fmu(lib, lambda: None)
+    assert fmu.free_python_fmu(lib, lambda: 0) == 0
 
 
 VALGRIND_CHILD = """

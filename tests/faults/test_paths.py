@@ -35,7 +35,7 @@ def test_a_run_works_in_folders_with_any_characters(native_fmus, tmp_path, syste
 def test_the_resource_location_is_a_percent_encoded_file_uri(tmp_path):
     from urllib.parse import unquote, urlparse
 
-    from cosim.engine.fmi import resource_location
+    from cosim.engine.fmu import resource_location
     folder = tmp_path / NAME
     uri = resource_location(folder)
     assert uri.startswith("file:///") and "ü" not in uri and "#" not in uri
@@ -47,7 +47,7 @@ def test_the_resource_location_is_a_percent_encoded_file_uri(tmp_path):
 
 def test_a_folder_pythonfmu_cannot_read_is_refused_by_name(tmp_path):
     from cosim.errors import UsageError
-    from cosim.engine.fmi import resource_location
+    from cosim.engine.fmu import resource_location
     with pytest.raises(UsageError, match=r"holds '%20', which pythonfmu reads as a space"):
         resource_location(tmp_path / "a%20b", python_fmu=True)
 

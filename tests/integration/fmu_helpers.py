@@ -4,7 +4,7 @@ import shutil
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 
-from cosim.engine.fmi import Callbacks
+from cosim.engine.fmu import Callbacks
 
 
 class Instance:

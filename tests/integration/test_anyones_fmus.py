@@ -264,7 +264,7 @@ def _compare(result, order, algorithm):
 @pytest.mark.parametrize("algorithm", ["gauss-seidel", "jacobi"])
 def test_every_type_unit_and_transformation_reaches_its_input(typed_ssp, algorithm, core,
                                                               tmp_path):
-    from cosim.engine.algorithm import compiled_core
+    from cosim.engine.core import compiled_core
     from cosim.engine.execution import simulate
     if core == "c" and compiled_core() is None:
         pytest.skip("the C loop is not installed")
@@ -294,7 +294,7 @@ def test_every_type_unit_and_transformation_reaches_its_input(typed_ssp, algorit
 
 @pytest.mark.fmu
 def test_the_loops_agree_bit_for_bit_on_typed_systems(typed_ssp):
-    from cosim.engine.algorithm import compiled_core
+    from cosim.engine.core import compiled_core
     from cosim.engine.execution import simulate
     if compiled_core() is None:
         pytest.skip("the C loop is not installed")
@@ -326,7 +326,7 @@ def test_an_inline_binding_changes_the_result_and_none_applies_no_set(typed_ssp)
 @pytest.mark.parametrize("core", ["c", "python"])
 def test_an_fmu_that_ends_itself_ends_the_run_cleanly(typed_echo_fmu, python_foreign_fmus,
                                                       tmp_path, core):
-    from cosim.engine.algorithm import compiled_core
+    from cosim.engine.core import compiled_core
     from cosim.engine.execution import simulate
     if core == "c" and compiled_core() is None:
         pytest.skip("the C loop is not installed")

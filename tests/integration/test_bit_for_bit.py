@@ -62,7 +62,7 @@ def recorded():
 @pytest.mark.parametrize("algorithm", ALGORITHMS)
 @pytest.mark.parametrize("scenario", SCENARIOS)
 def test_series_are_those_of_the_earlier_code(system_ssp, recorded, scenario, algorithm, core):
-    from cosim.engine.algorithm import compiled_core
+    from cosim.engine.core import compiled_core
     if core == "c" and compiled_core() is None:
         pytest.skip("the C loop is not installed (test_master says so in a failing test)")
     want = recorded["runs"][f"{scenario}/{algorithm}/{core}"]

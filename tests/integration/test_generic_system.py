@@ -118,7 +118,7 @@ def analytic(t, h, algorithm):
 @pytest.mark.parametrize("core", ["c", "python"])
 @pytest.mark.parametrize("algorithm", ["jacobi", "gauss-seidel"])
 def test_ramp_into_integrator_gives_the_analytic_sum(ssp, algorithm, core):
-    from cosim.engine.algorithm import compiled_core
+    from cosim.engine.core import compiled_core
     from cosim.engine.execution import simulate
     if core == "c" and compiled_core() is None:
         pytest.skip("the C loop is not installed")

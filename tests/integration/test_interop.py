@@ -167,7 +167,7 @@ def test_the_road_fmu_refuses_a_step_past_the_end_of_its_profile(road_folder):
     from fmpy import extract, read_model_description
     from fmpy.fmi2 import FMU2Slave
 
-    from cosim.engine.fmi import Callbacks
+    from cosim.engine.fmu import Callbacks
     fmu = road_folder / "resources" / ROAD_FMU_FILE
     md = read_model_description(str(fmu))
     messages = []

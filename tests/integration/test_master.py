@@ -227,7 +227,7 @@ def test_cli_run_names_a_malformed_road_csv(system_ssp, tmp_path):
 def test_the_compiled_stepping_loop_is_installed():
     # pip install . builds it (cosim/engine/_stepcore.c); it is optional so that a machine without
     # a C compiler still installs the package, which is why this test says it plainly
-    from cosim.engine.algorithm import compiled_core
+    from cosim.engine.core import compiled_core
     assert compiled_core() is not None, (
         "cosim.engine._stepcore is not importable: install the package (pip install .) with a C "
         "compiler; without it the master runs its stepping loop in Python, about 2 x slower")
@@ -235,7 +235,7 @@ def test_the_compiled_stepping_loop_is_installed():
 
 @pytest.mark.parametrize("algorithm", ["gauss-seidel", "jacobi"])
 def test_the_c_and_the_python_loop_give_the_same_numbers_bit_for_bit(system_ssp, algorithm):
-    from cosim.engine.algorithm import compiled_core
+    from cosim.engine.core import compiled_core
     if compiled_core() is None:
         pytest.skip("the compiled loop is not installed (see the test above)")
     runs = {core: run(system_ssp, scenario="combined", road=_road(0.6, seed=4), duration=0.6,
@@ -253,7 +253,7 @@ def test_the_c_and_the_python_loop_give_the_same_numbers_bit_for_bit(system_ssp,
 
 @pytest.mark.parametrize("core", ["c", "python"])
 def test_a_failure_mid_run_is_reported_alike_by_both_loops(system_ssp, tmp_path, core):
-    from cosim.engine.algorithm import compiled_core
+    from cosim.engine.core import compiled_core
     if core == "c" and compiled_core() is None:
         pytest.skip("the compiled loop is not installed")
     with pytest.raises(CosimError, match=r"vehicle: fmi2DoStep failed with status fmi2Discard "

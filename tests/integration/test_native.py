@@ -16,7 +16,7 @@ from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 from fmpy.validation import validate_fmu
 
-from cosim.engine.fmi import Callbacks
+from cosim.engine.fmu import Callbacks
 from cosim.build.native import CFLAGS, find_compiler
 
 pytestmark = [pytest.mark.fmu, pytest.mark.native]

@@ -245,7 +245,7 @@ def _core_arguments(**changes):
     (dict(sys_slots=np.array([9], dtype=np.int64)), "system input slot 9 is outside the 2"),
 ])
 def test_the_compiled_loop_refuses_a_bad_plan_by_name(changes, message):
-    from cosim.engine.algorithm import compiled_core
+    from cosim.engine.core import compiled_core
     core = compiled_core()
     if core is None:
         pytest.skip("the compiled loop is not installed")
