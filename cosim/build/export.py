@@ -188,7 +188,7 @@ def exchange_order(connections: Sequence, depends: Dict[str, Dict[str, Optional[
 
     Parameters
     ----------
-    connections : sequence of cosim.engine.system.Connection
+    connections : sequence of cosim.engine.ssp.Connection
         Between components (no system connectors).
     depends : ``{component: {output: set of input names or None (all inputs)}}``
     inputs_of : ``{component: its input names}``, for the outputs declared as depending on
@@ -348,7 +348,7 @@ def export_system(out, system=None, scenario: Optional[str] = "combined",
     from fmpy.model_description import (CoSimulation, DefaultExperiment, ModelDescription,
                                         ModelVariable, Unknown)
 
-    from cosim.engine.system import open_system, parameter_set
+    from cosim.engine.ssp import open_system, parameter_set
 
     if not (isinstance(step, (int, float)) and step > 0):
         raise UsageError(f"step must be a number > 0 [s] but was {step!r}")

@@ -94,6 +94,7 @@ from controller_fmu import observer as obs
 from cosim.car.experiment import COMPONENTS, CORNERS, DAMPERS, DEFAULT_RECORD
 from cosim.errors import UsageError
 from cosim.car.metrics import METRICS, metrics_from_series
+from cosim.engine.names import parameter_key
 from cosim.engine.params import positive
 from cosim.car.road import RoadProfile
 from damper_fmu import physics as damper
@@ -210,16 +211,6 @@ class ReferenceSetup:
         return self.observer.sample_period
 
 
-def _key(key) -> Tuple[str, str]:
-    if isinstance(key, tuple) and len(key) == 2 and all(isinstance(k, str) for k in key):
-        return key
-    if isinstance(key, str) and "." in key:
-        element, variable = key.split(".", 1)
-        return element, variable
-    raise UsageError(f"parameter key must be (component, variable) or 'component.variable' "
-                     f"but was {key!r}")
-
-
 def _boolean(name: str, value) -> bool:
     if isinstance(value, (bool, np.bool_)):
         return bool(value)
@@ -280,7 +271,12 @@ def resolve_parameters(scenario, parameters: Optional[Mapping] = None,
             raise UsageError(f"parameters must be a dict {{(component, variable): value}} but "
                              f"was {source!r}")
         for key, value in source.items():
-            values[_key(key)] = value
+            if not (isinstance(key, tuple) and len(key) == 2
+                    and all(isinstance(k, str) for k in key)
+                    or isinstance(key, str) and "." in key):
+                raise UsageError(f"parameter key must be (component, variable) or "
+                                 f"'component.variable' but was {key!r}")
+            values[parameter_key(key)] = value
     if sample_period is not None:
         given = values.get(("controller", "sample_period"))
         if given is not None and given != sample_period:

@@ -4,7 +4,7 @@ This module is the single source of truth for the system: which FMU each compone
 instantiates (`SYSTEM_COMPONENTS`), the system's input connectors (`SYSTEM_INPUTS`, the
 road), the connections (`SYSTEM_CONNECTIONS`) and the scenarios (`SCENARIOS`, one SSP
 parameter set each). `write_system_ssp` turns it into an SSP archive that any SSP master
-loads (``cosim.engine.system.open_system``, libcosim, fmpy's ``simulate_ssp``)::
+loads (``cosim.engine.ssp.open_system``, libcosim, fmpy's ``simulate_ssp``)::
 
     FullVehicle.ssp
       SystemStructure.ssd          components, connectors, connections, default binding
@@ -25,7 +25,7 @@ our code; see `road_ssp_bytes`.
 
 Connector kinds, types and units are read from the FMUs' model descriptions when the
 files are written, so the SSD cannot drift from the FMUs; the system is checked with
-``cosim.engine.system.check_system`` before anything is written.
+``cosim.engine.ssp.check_system`` before anything is written.
 
 The signal flow, per corner c in FL, FR, RL, RR::
 
@@ -45,8 +45,7 @@ from pathlib import Path
 from typing import Dict, Optional, Tuple
 
 from cosim.car.experiment import CORNERS
-from cosim.engine.system import (FMU_TYPE, SSD_FILE_NAME, Component, Connection, System,
-                                 check_system)
+from cosim.engine.ssp import FMU_TYPE, SSD_FILE_NAME, Component, Connection, System, check_system
 from cosim.errors import SystemDescriptionError
 
 __all__ = [
@@ -201,7 +200,7 @@ _ZIP_TIME = (1980, 1, 1, 0, 0, 0)  # fixed, so that equal content gives equal by
 
 
 def project_system(fmu_dir: Path) -> System:
-    """The system as `cosim.engine.system.System`, with the components' FMUs in ``fmu_dir``
+    """The system as `cosim.engine.ssp.System`, with the components' FMUs in ``fmu_dir``
     (what `write_system_ssp` checks before it writes)."""
     fmu_dir = Path(fmu_dir).absolute()
     return System(
@@ -213,7 +212,7 @@ def project_system(fmu_dir: Path) -> System:
 
 
 def project_road_system(fmu_dir: Path, road_fmu: Optional[Path] = None) -> System:
-    """The self-contained system as `cosim.engine.system.System`: the components' FMUs in
+    """The self-contained system as `cosim.engine.ssp.System`: the components' FMUs in
     ``fmu_dir``, the road FMU ``road_fmu`` (default ``fmu_dir / ROAD_FMU_FILE``)."""
     fmu_dir = Path(fmu_dir).absolute()
     road_fmu = Path(road_fmu).absolute() if road_fmu is not None else fmu_dir / ROAD_FMU_FILE
@@ -405,7 +404,7 @@ def _libcosim_binding(component: str, variables: dict) -> dict:
     The encoding of an enumeration parameter (``controller.strategy``,
     ``controller.body_input``): SSP 1.0 gives it by item name, ``<ssv:Enumeration
     value="combined"/>``, and so do the ``resources/<scenario>.ssv`` files, which fmpy's
-    ``read_ssv``, ``mr-cosim validate`` and our master (``cosim.engine.system``) read. libcosim
+    ``read_ssv``, ``mr-cosim validate`` and our master (``cosim.engine.ssp``) read. libcosim
     (libcosimpy 0.0.6, checked) cannot take one anywhere: it aborts the whole process
     ("ssp_parser.cpp: Internal error", ``std::terminate``) on an ``ssv:Enumeration`` value
     and on an ``ssc:Enumeration`` connector ("Don't know how to handle Enumeration type!"),
@@ -661,11 +660,11 @@ def fmpy_parameter_set(ssp_path, scenario: str = DEFAULT_SCENARIO):
     fmpy's ``read_ssv`` gives every value as a string and ``simulate_ssp`` sets a Boolean
     as ``value != 0.0``, so the string "false" would become true, and an Enumeration as
     ``int(value)``, which an item name is not: the values are converted to Python types
-    here, an item name to its value (from the archive's FMUs, through `cosim.engine.system`).
+    here, an item name to its value (from the archive's FMUs, through `cosim.engine.ssp`).
     """
     from fmpy.ssp.ssd import read_ssv
 
-    from cosim.engine.system import open_system
+    from cosim.engine.ssp import open_system
     parameter_set = read_ssv(str(ssp_path), resource=f"resources/{scenario}.ssv")
     convert = {"Real": float, "Integer": int, "Boolean": lambda s: s in ("true", "1")}
     items = {}

@@ -206,7 +206,7 @@ def choose_signals(results, signals=None) -> list:
     """The SIGNALs to draw: those named (each in every result, else a "did you mean"
     error listing what the result has), or by default :data:`BODY_SIGNALS` held by every
     result, else the first :data:`DEFAULT_COLUMNS` columns they share."""
-    from cosim.engine.system import _did_you_mean
+    from cosim.engine.names import did_you_mean
     if signals:
         out = []
         for name in signals:
@@ -215,7 +215,7 @@ def choose_signals(results, signals=None) -> list:
                     path_like = any(c in name for c in "/\\") or name.endswith(".csv")
                     not_a_path = (" (nor is it a file or folder: a RESULT must exist)"
                                   if path_like else "")
-                    hint = _did_you_mean(name, r.columns) or "."
+                    hint = did_you_mean(name, r.columns) or "."
                     raise UsageError(f"{r.source} has no signal {name!r}{not_a_path}"
                                      f"{hint} It has: "
                                      f"{', '.join(r.columns) or 'no signal columns'}")

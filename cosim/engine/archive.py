@@ -2,8 +2,8 @@
 is written, and again while writing.
 
 Every archive the package unpacks goes through `extract`: an ``.ssp`` in
-`cosim.engine.system.open_system`, each ``.fmu`` that `cosim.engine.execution.Execution` loads. `check_archive`
-does the same checks from the zip directory alone (nothing written; `cosim.engine.system`
+`cosim.engine.ssp.open_system`, each ``.fmu`` that `cosim.engine.execution.Execution` loads. `check_archive`
+does the same checks from the zip directory alone (nothing written; `cosim.engine.ssp`
 checks every FMU of a system with it before reading its model description). A refusal is
 an `ArchiveError` (a ``ValueError``) that names the file, the entry, the figure and the
 limit, and says how to raise the limit.

@@ -1,6 +1,6 @@
 """What a connection does to the value it carries, and the order the connections suggest.
 
-Read from the system (`cosim.engine.system.System`) and the FMUs' model descriptions, no FMU
+Read from the system (`cosim.engine.ssp.System`) and the FMUs' model descriptions, no FMU
 loaded:
 
 - `connection_maps`: the affine map ``end = a * start + b`` of every Real connection whose
@@ -65,7 +65,7 @@ def connection_maps(system, variables: Mapping, definitions: Mapping
     ``ssd:Units``, else by its FMU's ``UnitDefinitions`` (for a system connector: by the
     FMU at the other end). Where the two units differ (and ``suppressUnitConversion`` is
     not set), both must be defined, with the same base-unit exponents."""
-    from cosim.engine.system import Problem
+    from cosim.engine.ssp import Problem
     maps: Dict[Key, Tuple[float, float]] = {}
     problems: list = []
     declared = getattr(system, "connector_units", {}) or {}

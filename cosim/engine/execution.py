@@ -41,8 +41,9 @@ from cosim.engine.lifecycle import (OutputFolder, check_signals, deferred_signal
 from cosim.engine.observers import (CsvRecorder, EnvelopeObserver, MemoryRecorder, ProgressObserver,
                              read_result_csv)
 from cosim.engine.params import finite, positive
-from cosim.engine.system import (binary_problems, check_system, _did_you_mean, open_system,
-                                 _parameter_key, parameter_problems, parameter_set, _split_name)
+from cosim.engine.ssp import (binary_problems, check_system, open_system, parameter_problems,
+                              parameter_set)
+from cosim.engine.names import did_you_mean, parameter_key, split_name
 
 log = logging.getLogger("cosim")
 
@@ -348,7 +349,7 @@ def _steps(duration: float, step: float, what: str = "duration") -> int:
 
 
 def check_parameters(system, variables: dict, values: dict) -> dict:
-    """`cosim.engine.system.parameter_problems`, raising a `ParameterError` that lists every
+    """`cosim.engine.ssp.parameter_problems`, raising a `ParameterError` that lists every
     problem (one per line, ``parameter component.variable: ...``); returns the start
     values ``{component: {variable: value}}``."""
     start, problems = parameter_problems(system, variables, values)
@@ -394,7 +395,7 @@ def system_parameters(system, scenario: Optional[str] = None,
                      for c in sysd.components}
         values = scenario_values(sysd, scenario)[1]
         for key, value in (parameters or {}).items():
-            values[_parameter_key(key)] = value
+            values[parameter_key(key)] = value
         start = check_parameters(sysd, variables, values)
     return {(c, v): value for c, given in start.items() for v, value in given.items()}
 
@@ -576,7 +577,7 @@ class Execution:
 
     def has(self, name: str) -> bool:
         """Whether ``name`` (``"component.variable"``, or a system input) can be recorded."""
-        element, connector = _split_name(name)
+        element, connector = split_name(name)
         if element is None:
             return connector in self.system.inputs
         var = self.variables.get(element, {}).get(connector)
@@ -622,7 +623,7 @@ class Execution:
         applied, values_set = scenario_values(sysd, scenario)
         overrides = dict(parameters or {})
         for key, value in overrides.items():
-            values_set[_parameter_key(key)] = value
+            values_set[parameter_key(key)] = value
         unknown = [n for n in (order or ()) if n not in components]
         if unknown:
             raise UsageError(f"order names unknown component(s) {unknown}; the system has "
@@ -641,7 +642,7 @@ class Execution:
             algorithm=self.algorithm, extrapolation=self.extrapolation,
             output_interval=self.every * self.step, order=tuple(names_order),
             replaced={k: str(v) for k, v in self.replace.items()},
-            parameters={"{}.{}".format(*_parameter_key(k)): self._typed(k, v, start_values)
+            parameters={"{}.{}".format(*parameter_key(k)): self._typed(k, v, start_values)
                         for k, v in overrides.items()},
             inputs=inputs.describe() if inputs is not None else {},
             values_set={f"{c}.{v}": value for c, given in start_values.items()
@@ -653,7 +654,7 @@ class Execution:
 
     def _typed(self, key, given, start_values):
         """An override for summary.json: as the FMU takes it, an Enumeration as given."""
-        element, name = _parameter_key(key)
+        element, name = parameter_key(key)
         if self.variables[element][name].type == "Enumeration":
             return given
         return start_values[element][name]
@@ -705,7 +706,7 @@ class Execution:
 
     def _resolve(self, name: str, what: str, index: dict, sources: dict, slot) -> int:
         """The value-vector slot of a recorded signal (an input: the value that drives it)."""
-        element, connector = _split_name(name)
+        element, connector = split_name(name)
         key = (element, connector)
         if element is not None and element not in self.components:
             raise UsageError(f"{what} {name}: unknown component {element!r}; the system has "
@@ -716,7 +717,7 @@ class Execution:
             var = self.variables[element].get(connector)
             if var is None:
                 raise UsageError(f"{what} {name}: {element} has no variable {connector!r}"
-                                 + _did_you_mean(name, [f"{element}.{v}" for v in
+                                 + did_you_mean(name, [f"{element}.{v}" for v in
                                                         self.variables[element]]))
             if var.type == "String":
                 raise UsageError(f"{what} {name}: a String cannot be recorded (the recorded "
@@ -769,7 +770,7 @@ class Execution:
         system connector drives), and those the observers give."""
         units = {"time": "s"}
         for name, _ in record_cols:
-            element, connector = _split_name(name)
+            element, connector = split_name(name)
             var = self.variables.get(element, {}).get(connector) if element is not None \
                 else None
             if var is None and element is None:  # a system input: the unit of what it drives
@@ -994,7 +995,7 @@ def replace_components(sysd, replace: dict):
 
     from fmpy import read_model_description
 
-    from cosim.engine.system import Component
+    from cosim.engine.ssp import Component
 
     names = {c.name for c in sysd.components}
     unknown = sorted(set(replace) - names)

@@ -506,13 +506,13 @@ def swept_names(runs: Sequence[dict]) -> List[str]:
 
 def validate(runs: Sequence[dict], system) -> None:
     """Check the runs against the system before anything is submitted, with the master's
-    one parameter check (`cosim.engine.system.parameter_problems`): every scenario a parameter set,
+    one parameter check (`cosim.engine.ssp.parameter_problems`): every scenario a parameter set,
     every override a parameter of its component with a value of its type inside its
     declared range. What only the FMU knows (``i_passive`` above ``i_max``, say) is the
     FMU's business: a refused value is a failed run, recorded."""
     from fmpy import read_model_description
 
-    from cosim.engine.system import open_system, parameter_problems
+    from cosim.engine.ssp import open_system, parameter_problems
     problems = []
     with open_system(system) as sysd:
         variables = {c.name: {v.name: v for v in read_model_description(str(c.fmu)).modelVariables}

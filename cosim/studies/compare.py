@@ -177,7 +177,7 @@ def compare(system, seeds=None, duration: float = 20.0, step: float = 0.001,
     from cosim.runs.batch import Batch, Job
     from cosim.car.metrics import band_rms_from_psd, welch_psd
 
-    from cosim.engine.system import open_system
+    from cosim.engine.ssp import open_system
     with open_system(system, check=False) as sysd:
         road_inside = not sysd.inputs  # a RoadPlayback FMU plays the system's own road
     if seeds is None:

@@ -64,7 +64,7 @@ from urllib.parse import unquote, urlparse
 from xml.sax.saxutils import escape as _xml_escape, quoteattr as _xml_attr
 
 from cosim.errors import ToolError, UsageError
-from cosim.engine.system import _did_you_mean
+from cosim.engine.names import did_you_mean
 from cosim.validate.child import (CHECKS as BEHAVIOUR_SEVERITIES, GROUPS,
                                   MULTI_INSTANCE_GROUPS, PROBE_GROUPS)
 
@@ -245,7 +245,7 @@ _SSP: Dict[str, Tuple[str, str]] = {
     "unconnected inputs": (
         "info", "FMI 2.0.4 §2.2.7: an input that is not set keeps its start value"),
     "mr-cosim run": (
-        "info", "this project's master (cosim.engine.system.open_system, check_system): whether "
+        "info", "this project's master (cosim.engine.ssp.open_system, check_system): whether "
         "mr-cosim run can run the system"),
 }
 
@@ -2068,7 +2068,7 @@ def _ssp_checks(path: Path, root: Path, single: Optional[Path], archive: bool,
             v = variables.get(cname)
             if v is None:
                 problems.append(f"{where}: names no variable of {comp.source}"
-                                + _did_you_mean(cname, variables))
+                                + did_you_mean(cname, variables))
                 continue
             if kind != v.causality:
                 problems.append(f"{where}: kind {kind!r}, but the FMU variable has causality "
@@ -2235,7 +2235,7 @@ def _endpoint(element, connector, comps, subs, own, units, where, side, problems
     if element is None:
         if connector not in own:
             problems.append(f"{where}: the system has no connector {connector!r}"
-                            + _did_you_mean(connector, own))
+                            + did_you_mean(connector, own))
             return None
         kind, ty, unit = own[connector]
         ok = _IN_KINDS if side == "start" else _OUT_KINDS  # seen from inside the system
@@ -2248,11 +2248,11 @@ def _endpoint(element, connector, comps, subs, own, units, where, side, problems
                         for c in subs[element].iterfind("ssd:Connectors/ssd:Connector", _NS)}
         else:
             problems.append(f"{where}: no element {element!r} in this system"
-                            + _did_you_mean(element, list(comps) + list(subs)))
+                            + did_you_mean(element, list(comps) + list(subs)))
             return None
         if connector not in declared:
             problems.append(f"{where}: {element!r} declares no connector {connector!r}"
-                            + _did_you_mean(connector, declared))
+                            + did_you_mean(connector, declared))
             return None
         kind, ty, unit = declared[connector]
         ok = _OUT_KINDS if side == "start" else _IN_KINDS
@@ -2341,7 +2341,7 @@ def _check_value(where, par, v: _Var, model: _Model, units, problems, conversion
 
 
 def _mrcosim_check(path: Path, out: _Checks) -> None:
-    from cosim.engine.system import open_system
+    from cosim.engine.ssp import open_system
     from cosim.errors import SystemDescriptionError
     t = time.perf_counter()
     try:

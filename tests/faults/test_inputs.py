@@ -70,7 +70,7 @@ def isolated_tmp(own_tmp, monkeypatch):
 def test_a_zip_bomb_ssp_is_refused_from_its_directory_before_a_byte_is_written(
         system_ssp, tmp_path, isolated_tmp, monkeypatch):
     from cosim.engine import archive
-    from cosim.engine.system import open_system
+    from cosim.engine.ssp import open_system
     from cosim.errors import SystemDescriptionError
     bomb = _bomb(system_ssp, tmp_path / "bomb.ssp")
     assert bomb.stat().st_size < 3 * 1024 ** 2  # a small file...
@@ -219,7 +219,7 @@ def _controller_end(ssp: Path) -> int:
 @pytest.mark.parametrize("cut", ["after_fmu", "at_fmu_end", "half", "last_byte"])
 def test_a_truncated_ssp_is_diagnosed_as_truncated_not_as_an_fmu(system_ssp, tmp_path,
                                                                  isolated_tmp, cut):
-    from cosim.engine.system import open_system
+    from cosim.engine.ssp import open_system
     from cosim.errors import SystemDescriptionError
     raw = system_ssp.read_bytes()
     with zipfile.ZipFile(system_ssp) as z:
@@ -242,7 +242,7 @@ def test_a_truncated_ssp_is_diagnosed_as_truncated_not_as_an_fmu(system_ssp, tmp
 
 
 def test_a_truncated_fmu_is_named_by_the_check(system_ssp, tmp_path):
-    from cosim.engine.system import open_system
+    from cosim.engine.ssp import open_system
     from cosim.errors import SystemDescriptionError
     ssp = _copy_zip(system_ssp, tmp_path / "s.ssp",
                     replace={"resources/MRDamper.fmu": lambda d: d[:len(d) // 2]})
@@ -285,7 +285,7 @@ def test_refused_entry_names_are_named(tmp_path, entry, reason):
 
 
 def test_an_ssp_with_an_absolute_entry_name_is_refused(system_ssp, tmp_path, isolated_tmp):
-    from cosim.engine.system import open_system
+    from cosim.engine.ssp import open_system
     from cosim.errors import SystemDescriptionError
     ssp = _copy_zip(system_ssp, tmp_path / "abs.ssp", add=[("/tmp/evil.txt", b"x")])
     with pytest.raises(SystemDescriptionError, match=r"abs\.ssp: 1 problem.*\n  entry "
@@ -357,7 +357,7 @@ def test_a_value_that_is_not_finite_in_each_ssv_is_named(system_ssp, tmp_path, s
                                                         value):
     """Before: in the bound combined.ssv "parameter set name 'combined' is used by both
     resources/combined.ssv and resources/combined.ssv"; in passive.ssv it passed."""
-    from cosim.engine.system import open_system
+    from cosim.engine.ssp import open_system
     from cosim.errors import SystemDescriptionError
     found = {}
 
@@ -379,7 +379,7 @@ def test_a_value_that_is_not_finite_in_each_ssv_is_named(system_ssp, tmp_path, s
 
 
 def test_a_parameter_set_named_twice_with_other_values_is_still_named(system_ssp, tmp_path):
-    from cosim.engine.system import open_system
+    from cosim.engine.ssp import open_system
     from cosim.errors import SystemDescriptionError
 
     def rename(data: bytes) -> bytes:

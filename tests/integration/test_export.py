@@ -21,7 +21,7 @@ import pytest
 from cosim.build.export import add_parser, container_names, exchange_order, export_system
 from cosim.car.road import generate_road
 from cosim.car.system import SCENARIOS, SYSTEM_COMPONENTS
-from cosim.engine.system import Connection
+from cosim.engine.ssp import Connection
 
 pytestmark = pytest.mark.fmu
 
@@ -130,7 +130,7 @@ def test_the_container_declares_only_the_platforms_every_component_has(container
     from the component FMUs themselves)."""
     from fmpy import read_model_description
 
-    from cosim.engine.system import open_system
+    from cosim.engine.ssp import open_system
     held = None
     with open_system(system_ssp) as sysd:
         for component in sysd.components:

@@ -30,7 +30,7 @@ from cosim.car.road import generate_road
 from cosim.car.system import (DEFAULT_SCENARIO, ROAD_FMU_FILE, ROAD_SSP_FILE_NAME,
                        ROAD_SYSTEM_COMPONENTS, ROAD_SYSTEM_CONNECTIONS, SCENARIOS,
                        SYSTEM_COMPONENTS, build_road_system_ssp, project_road_system)
-from cosim.engine.system import check_system
+from cosim.engine.ssp import check_system
 
 pytestmark = pytest.mark.fmu
 
@@ -379,7 +379,7 @@ def test_our_master_runs_the_self_contained_archive_with_the_same_numbers(road_s
 
 def test_the_archives_component_bindings_are_its_default_parameter_set(road_ssp):
     from cosim.car.system import SCENARIOS
-    from cosim.engine.system import open_system
+    from cosim.engine.ssp import open_system
     with open_system(road_ssp) as system:
         assert system.default_parameter_set == DEFAULT_SCENARIO
         assert system.parameter_sets[DEFAULT_SCENARIO] == SCENARIOS[DEFAULT_SCENARIO]
@@ -388,7 +388,7 @@ def test_the_archives_component_bindings_are_its_default_parameter_set(road_ssp)
 def test_a_component_binding_to_a_file_is_named(road_folder, tmp_path):
     import shutil
 
-    from cosim.engine.system import open_system
+    from cosim.engine.ssp import open_system
     from cosim.errors import SystemDescriptionError
     folder = tmp_path / "edited"
     shutil.copytree(road_folder, folder)

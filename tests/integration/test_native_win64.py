@@ -188,7 +188,7 @@ class Car:
     recorded."""
 
     def __init__(self, native_fmus: Path, work: Path):
-        from cosim.engine.system import open_system, parameter_set
+        from cosim.engine.ssp import open_system, parameter_set
         self.work = work
         self.unpacked, self.fmus, self.instances = {}, [], []
         with open_system(native_fmus / f"{NATIVE_ROAD_SYSTEM_NAME}.ssp") as sysd:

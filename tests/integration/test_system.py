@@ -7,7 +7,7 @@ import pytest
 
 from cosim.car.system import (FLAT_ROAD_SSD, SCENARIOS, SYSTEM_COMPONENTS, SYSTEM_CONNECTIONS,
                        SYSTEM_INPUTS, write_system_ssp)
-from cosim.engine.system import check_system, open_system
+from cosim.engine.ssp import check_system, open_system
 
 pytestmark = pytest.mark.fmu
 

@@ -1,4 +1,4 @@
-"""The system as data (cosim.car.system), its SSP files, and every error path of cosim.engine.system.
+"""The system as data (cosim.car.system), its SSP files, and every error path of cosim.engine.ssp.
 
 Faulty systems are made by writing the good SSP with `write_system_ssp` and editing the
 text of its SSD (or of an .ssv) to inject one fault each.
@@ -15,8 +15,8 @@ from cosim.car import system as ssp
 from cosim.car.system import (CONTROLLER_SIGNALS, DEFAULT_SCENARIO, FLAT_ROAD_SSD, SCENARIOS,
                        STRATEGIES, SYSTEM_COMPONENTS, SYSTEM_CONNECTIONS, SYSTEM_INPUTS,
                        build_system_ssp, write_system_ssp)
-from cosim.engine.system import (Component, Connection, Problem, System, check_system, open_system,
-                                 parameter_set)
+from cosim.engine.ssp import (Component, Connection, Problem, System, check_system, open_system,
+                              parameter_set)
 from cosim.errors import SystemDescriptionError
 
 pytestmark = pytest.mark.fmu
