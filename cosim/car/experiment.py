@@ -102,7 +102,7 @@ def run(system=DEFAULT_SYSTEM, scenario: Optional[str] = "combined", road=None,
         t0: float = 0.0, extrapolation: Optional[str] = None,
         replace: Optional[dict] = None, timed: bool = False, core: str = "auto"):
     """Run the car on a road and return its metrics and recorded time series
-    (:class:`cosim.engine.execution.RunResult`).
+    (:class:`cosim.engine.results.RunResult`).
 
     Parameters
     ----------

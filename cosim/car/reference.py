@@ -235,7 +235,7 @@ def resolve_parameters(scenario, parameters: Optional[Mapping] = None,
     scenario : str, mapping or None
         The name of a parameter set of ``system``: its values are those the master sets,
         read from the same ``.ssv`` and checked by the same function
-        (`cosim.engine.execution.system_parameters`), with ``parameters`` on top; or
+        (`cosim.engine.scenarios.system_parameters`), with ``parameters`` on top; or
         ``{(component, variable): value}`` (keys also as ``"component.variable"``); None:
         no scenario (the FMUs' defaults).
     parameters : mapping, optional
@@ -257,7 +257,7 @@ def resolve_parameters(scenario, parameters: Optional[Mapping] = None,
         base = {}
     elif isinstance(scenario, str):
         from cosim.car import experiment as car
-        from cosim.engine.execution import system_parameters
+        from cosim.engine.scenarios import system_parameters
         base = system_parameters(car.DEFAULT_SYSTEM if system is None else system, scenario,
                                  parameters)
     elif isinstance(scenario, Mapping):
@@ -346,7 +346,7 @@ class ReferenceResult:
     stuck_time: Dict[str, float] = field(default_factory=dict)  # per corner, time stuck [s]
 
     def data(self) -> Dict[str, np.ndarray]:
-        """``{"time": ..., **series}``, like ``cosim.engine.execution.RunResult.data()``."""
+        """``{"time": ..., **series}``, like ``cosim.engine.results.RunResult.data()``."""
         return {"time": self.time, **self.series}
 
 

@@ -159,9 +159,9 @@ COHERENT_MAX_TERMS = 2 ** 26
 
 def _check_room(n_points: float, what: str, helps: str) -> None:
     """Refuse, before anything is allocated, a road of ``n_points`` samples (or grid points)
-    that would not fit in the memory a run may take (`cosim.engine.execution.max_memory_bytes`)."""
+    that would not fit in the memory a run may take (`cosim.engine.limits.max_memory_bytes`)."""
     from cosim.engine.archive import format_bytes
-    from cosim.engine.execution import ENV_MAX_MEMORY_BYTES, max_memory_bytes
+    from cosim.engine.limits import ENV_MAX_MEMORY_BYTES, max_memory_bytes
     need, limit = n_points * ROAD_BYTES_PER_SAMPLE, max_memory_bytes()
     if need > limit:
         shown = format_bytes(need) if need < 2.0 ** 80 else f"{need:.3g} bytes"

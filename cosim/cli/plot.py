@@ -13,7 +13,7 @@ folder is another RESULT, overlaid in a style of its own; the first that is not,
 one after it, is a SIGNAL (a column name). No SIGNAL: the body's heave, pitch and roll
 accelerations and angles where the RESULTs hold them, else their first four columns.
 
-From Python, :func:`plot` takes paths or :class:`cosim.engine.execution.RunResult` objects and
+From Python, :func:`plot` takes paths or :class:`cosim.engine.results.RunResult` objects and
 returns the :class:`matplotlib.figure.Figure` (or writes it, ``out=``). Long series are
 drawn as their min/max envelope at screen resolution (:func:`cosim.figures.style.envelope`: no
 peak is lost); matplotlib's object API only, so a notebook's backend is left as it is.
@@ -127,7 +127,7 @@ def _read_summary(path: Path) -> dict:
 
 def read_result(source) -> Result:
     """A RESULT: a run folder, a CSV file (with the ``summary.json`` beside it when it is a
-    run's ``timeseries.csv``), or a :class:`cosim.engine.execution.RunResult`."""
+    run's ``timeseries.csv``), or a :class:`cosim.engine.results.RunResult`."""
     if hasattr(source, "data") and hasattr(source, "settings"):  # a RunResult
         from dataclasses import asdict, is_dataclass
         settings = asdict(source.settings) if is_dataclass(source.settings) else \
@@ -372,7 +372,7 @@ def out_format(out) -> str:
 def plot(results, signals=None, start=None, stop=None, out=None, dpi: float = figures.DPI):
     """The signals of one result or several overlaid; see the module's docstring.
 
-    results : a path (run folder or CSV), a :class:`cosim.engine.execution.RunResult`, or a list
+    results : a path (run folder or CSV), a :class:`cosim.engine.results.RunResult`, or a list
     signals : column names, default :func:`choose_signals`'s
     start, stop : float, optional
         The time window [s]; a window that holds fewer than two samples of a result is

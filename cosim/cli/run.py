@@ -98,7 +98,7 @@ def _figure_failed(result, out: Path, figure: Path, exc: OSError) -> None:
     import contextlib
 
     from cosim.engine.lifecycle import os_error_message
-    from cosim.engine.execution import write_summary
+    from cosim.engine.results import write_summary
     with contextlib.suppress(OSError):
         figure.unlink()
     result.status = "failed"
@@ -116,7 +116,8 @@ def _cmd_run(args) -> int:
     from cosim.car import experiment as car
     from cosim.errors import CosimError, Interrupted
     from cosim.engine.lifecycle import exit_code
-    from cosim.engine.execution import Execution, TableInputs, run_guarded
+    from cosim.engine.execution import Execution, run_guarded
+    from cosim.engine.inputs import TableInputs
     from cosim.figures.style import check_dpi
     out = Path(args.out)
     given = given_options(args, _ROAD_OPTIONS)

@@ -176,7 +176,7 @@ def _cmd_sweep(args) -> int:
                     print(f"mr-cosim sweep: warning: {cache.path(key)} {problem}; the run "
                           "would be computed again", file=sys.stderr)
         swept = swept_names(runs)
-        from cosim.engine.execution import finite_only
+        from cosim.engine.results import finite_only
         for r in runs:
             print(json.dumps(finite_only({k: r[k] for k in swept} or r)[0], allow_nan=False))
         print(f"{len(runs)} runs, {n_cached} cached, {len(runs) - n_cached} to compute; "

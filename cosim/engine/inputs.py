@@ -3,12 +3,17 @@ check that a path names a regular file (not a folder, a device such as ``/dev/ze
 pipe such as ``/dev/stdin`` or a socket, whose end is not known before it is read), and
 `read_numeric_csv`, the one reader of a table of numbers (``--input``, ``--road-csv``):
 streamed in blocks of rows, each block checked against the memory a run may take
-(`cosim.engine.execution.max_memory_bytes`) before it is kept, SIGINT and SIGTERM looked at between
+(`cosim.engine.limits.max_memory_bytes`) before it is kept, SIGINT and SIGTERM looked at between
 blocks, and reading stops at the row that covers the time the run needs (``until``), so a
 1 s run reads a second of a file of hours.
 
 Every refusal is a `cosim.errors.UsageError` that names the file (and the line and column),
 what is accepted and what was found.
+
+What feeds a system's own input connectors during a run is an `InputSource`;
+`TableInputs` is the one here, a table interpolated linearly between its rows (the table
+`read_input_csv` reads, or any other). Its one reason to change: how a run's inputs are
+read and given.
 """
 from __future__ import annotations
 
@@ -17,13 +22,14 @@ import os
 import stat
 import warnings
 from pathlib import Path
-from typing import Callable, List, Optional, Sequence, Tuple
+from typing import Callable, List, Optional, Protocol, Sequence, Tuple
 
 import numpy as np
 
 from cosim.errors import UsageError
 
-__all__ = ["regular_file", "read_numeric_csv", "read_input_csv", "BLOCK_ROWS"]
+__all__ = ["regular_file", "read_numeric_csv", "read_input_csv", "BLOCK_ROWS", "InputSource",
+           "TableInputs"]
 
 #: Rows read, converted and checked at a time: the first block, then twice as many each
 #: time up to `BLOCK_ROWS` (a short run reads a few thousand rows of a long file).
@@ -89,7 +95,7 @@ def read_numeric_csv(path, what: str, *, header_line: int, header: Sequence[str]
     reading (`cosim.engine.lifecycle.check_signals`)."""
     from cosim.engine.archive import format_bytes
     from cosim.engine.lifecycle import check_signals
-    from cosim.engine.execution import ENV_MAX_MEMORY_BYTES, max_memory_bytes
+    from cosim.engine.limits import ENV_MAX_MEMORY_BYTES, max_memory_bytes
     path = Path(path)
     limit = max_memory_bytes()
     blocks, lines_of = [], []
@@ -140,7 +146,7 @@ def read_input_csv(path, until: Optional[float] = None) -> dict:
     """The table of a system's inputs (``mr-cosim run --input``): a header ``time,name,...``
     (names unique, separated by commas, optionally in double quotes), then one row of
     numbers per time; ``{"time": array, name: array, ...}`` for
-    `cosim.engine.execution.TableInputs`. ``until`` [s]: rows after the first one at or past it are
+    `TableInputs`. ``until`` [s]: rows after the first one at or past it are
     not read."""
     what = "--input"
     path = regular_file(path, what)
@@ -180,3 +186,61 @@ def read_input_csv(path, until: Optional[float] = None) -> dict:
         raise UsageError(f"{what} {path} has {len(values)} row(s) of numbers but needs at "
                          f"least 2; expected {accepted}")
     return {name: values[:, j] for j, name in enumerate(header)}
+
+
+class InputSource(Protocol):
+    """What feeds a system's own input connectors.
+
+    ``names``: the input connectors it gives values for; ``span``: ``(first, last)`` time
+    it covers [s]; ``sample(times)``: the values at ``times`` (inside the span), an array of
+    shape ``(len(times), len(names))``; ``describe()``: a JSON-able dict for
+    ``summary.json``."""
+
+    names: Sequence[str]
+    span: tuple
+
+    def sample(self, times: np.ndarray) -> np.ndarray: ...
+
+    def describe(self) -> dict: ...
+
+
+class TableInputs:
+    """System inputs from a table, linearly interpolated between its rows.
+
+    ``table``: a numpy structured array with a ``time`` field first (what
+    ``fmpy.simulate_fmu`` takes as ``input`` and ``fmpy.util.read_csv`` returns), or a dict
+    ``{"time": t, name: values, ...}``; times strictly increasing."""
+
+    def __init__(self, table, source: str = "table"):
+        if isinstance(table, np.ndarray) and table.dtype.names:
+            names = list(table.dtype.names)
+            columns = {n: np.asarray(table[n], dtype=float) for n in names}
+        else:
+            columns = {str(k): np.asarray(v, dtype=float) for k, v in dict(table).items()}
+            names = list(columns)
+        if not names or names[0] != "time":
+            raise UsageError(f"input table: the first column must be 'time' but the columns "
+                             f"are {names}")
+        self.time = columns.pop("time")
+        if self.time.ndim != 1 or len(self.time) < 2 or not np.all(np.isfinite(self.time)) \
+                or np.any(np.diff(self.time) <= 0):
+            raise UsageError("input table: time must hold at least two finite, strictly "
+                             "increasing values")
+        for name, values in columns.items():
+            if values.shape != self.time.shape or not np.all(np.isfinite(values)):
+                raise UsageError(f"input table: column {name!r} must hold {len(self.time)} "
+                                 "finite values, one per time")
+        self.names = tuple(columns)
+        self._values = np.column_stack([columns[n] for n in self.names]) if self.names \
+            else np.empty((len(self.time), 0))
+        self.span = (float(self.time[0]), float(self.time[-1]))
+        self.source = source
+
+    def sample(self, times: np.ndarray) -> np.ndarray:
+        return np.column_stack([np.interp(times, self.time, self._values[:, j])
+                                for j in range(len(self.names))]) if self.names \
+            else np.empty((len(times), 0))
+
+    def describe(self) -> dict:
+        return {"source": self.source, "names": list(self.names),
+                "span_s": [self.span[0], self.span[1]]}

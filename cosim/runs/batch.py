@@ -151,7 +151,7 @@ class Batch:
         record.setdefault("params", job.spec)
         record["system_sha256"] = self.sha
         if ran and self.cache is not None:  # as the cache holds it: the same table after
-            from cosim.engine.execution import strict_json
+            from cosim.engine.results import strict_json
             series = record.pop("series", None)
             record = strict_json(record)
             self.cache.put(record)

@@ -117,7 +117,7 @@ def record_problem(record, key: str, system_sha: Optional[str] = None,
 class Cache:
     """One JSON record per run in ``DIR/cache/<key>.json``, written atomically, in strict
     JSON (a number that is not finite is null, named with its value under
-    ``"non_finite"``: `cosim.engine.execution.strict_json`). A file that is not a record
+    ``"non_finite"``: `cosim.engine.results.strict_json`). A file that is not a record
     (`record_problem`) is never trusted: `read` says why, and the run is computed again."""
 
     def __init__(self, out_dir):
@@ -150,7 +150,7 @@ class Cache:
 
     def put(self, record: dict) -> Path:
         from cosim.engine.lifecycle import write_whole
-        from cosim.engine.execution import strict_json
+        from cosim.engine.results import strict_json
         text = json.dumps(strict_json(record), indent=1, allow_nan=False)
         return write_whole(self.path(record["key"]), text)
 

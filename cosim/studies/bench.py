@@ -482,7 +482,7 @@ def _cmd_bench(args) -> int:
                         (lambda m: print(m, file=sys.stderr)))
     figures["bench_wall_s"] = time.perf_counter() - started
     if args.json:
-        from cosim.engine.execution import strict_json
+        from cosim.engine.results import strict_json
         print(json.dumps(strict_json(figures), allow_nan=False))
     else:
         print(table(figures))

@@ -363,7 +363,7 @@ def write_report(result: CompareResult, out_dir: Path, command: str = "", eviden
     report = out_dir / "report.md"
     report.write_text("\n".join(lines) + "\n")
     data = out_dir / "compare.json"
-    from cosim.engine.execution import strict_json
+    from cosim.engine.results import strict_json
     data.write_text(json.dumps(strict_json(result.to_json()), indent=2, allow_nan=False) + "\n")
     return {"report": report, "json": data, **figures}
 
@@ -626,7 +626,7 @@ def _cmd_compare(args) -> int:
         doc = result.to_json()
         if "convergence" in extra:
             doc["convergence"] = extra["convergence"]
-        from cosim.engine.execution import strict_json
+        from cosim.engine.results import strict_json
         print(json.dumps(strict_json(doc), allow_nan=False))
     else:
         print(markdown_table(result))

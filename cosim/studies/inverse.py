@@ -800,7 +800,7 @@ def write_report(doc: dict, out_dir, command: str = "", format: str = "png",
 
 def dumps(doc: dict) -> str:
     """The study's JSON as written: strict JSON, one point to a line."""
-    from cosim.engine.execution import strict_json
+    from cosim.engine.results import strict_json
     doc = strict_json(doc)
     head = json.dumps({k: v for k, v in doc.items() if k != "points"}, indent=1,
                       allow_nan=False)

@@ -244,7 +244,7 @@ def _cmd_twins(args) -> int:
     passive = passive_evidence(fmu_dir, duration=args.duration)
     controlled = controlled_evidence(fmu_dir, seeds=args.seeds, duration=args.duration)
     if args.json:
-        from cosim.engine.execution import strict_json
+        from cosim.engine.results import strict_json
         print(json.dumps(strict_json({"open_loop": ol, "passive": passive,
                                       "controlled": controlled}), allow_nan=False))
     else:

@@ -2666,7 +2666,7 @@ def _cmd_validate(args) -> int:
         print(f"mr-cosim validate: internal error: {type(e).__name__}: {e}", file=sys.stderr)
         return 3
     if args.json:
-        from cosim.engine.execution import strict_json
+        from cosim.engine.results import strict_json
         print(json.dumps(strict_json(report), indent=2, allow_nan=False))
     else:
         print(format_summary(report))

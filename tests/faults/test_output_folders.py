@@ -246,8 +246,8 @@ def test_a_refused_run_leaves_no_file_of_the_run_before(system_ssp, tmp_path):
 
 
 def test_the_docs_give_the_physical_range_the_code_checks():
-    from cosim.engine.execution import DIVERGED_MAGNITUDE
+    from cosim.engine.results import DIVERGED_MAGNITUDE
     text = (ROOT / "docs" / "faults.md").read_text()
     import re
-    said = re.search(r"`cosim\.engine\.execution\.DIVERGED_MAGNITUDE` \(([0-9.e+]+)\)", text)
+    said = re.search(r"`cosim\.engine\.results\.DIVERGED_MAGNITUDE` \(([0-9.e+]+)\)", text)
     assert said and float(said.group(1)) == DIVERGED_MAGNITUDE

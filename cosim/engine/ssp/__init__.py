@@ -23,11 +23,12 @@ The modules, one reason to change each:
 ``read``    the SSP files and what this master reads of them: `open_system`
 ``check``   what makes a system runnable: `check_system` and its named checks, the one
             check of parameter values, the parameter sets
+``replace`` another FMU in place of a component: `replace_components`
 ==========  ==========================================================================
 
 The public API (exported here): `SSD_FILE_NAME`, `FMU_TYPE`, `NAMESPACES`, `System`,
 `Component`, `Connection`, `Problem`, `open_system`, `check_system`, `binary_problems`,
-`parameter_problems`, `require_valid`, `parameter_set`. The error is
+`parameter_problems`, `require_valid`, `parameter_set`, `replace_components`. The error is
 `cosim.errors.SystemDescriptionError`.
 """
 from cosim.engine.ssp.check import (binary_problems, check_system, parameter_problems,
@@ -35,7 +36,8 @@ from cosim.engine.ssp.check import (binary_problems, check_system, parameter_pro
 from cosim.engine.ssp.model import (FMU_TYPE, NAMESPACES, SSD_FILE_NAME, Component, Connection,
                                     Problem, System)
 from cosim.engine.ssp.read import open_system
+from cosim.engine.ssp.replace import replace_components
 
 __all__ = ["SSD_FILE_NAME", "FMU_TYPE", "NAMESPACES", "System", "Component", "Connection",
            "Problem", "open_system", "check_system", "binary_problems", "parameter_problems",
-           "require_valid", "parameter_set"]
+           "require_valid", "parameter_set", "replace_components"]

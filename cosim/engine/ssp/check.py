@@ -280,7 +280,7 @@ def parameter_problems(system: System, variables: Mapping, values: Mapping,
                        where: Optional[str] = None):
     """The one check of parameter values against a system, wherever they come from: a
     ``.ssv`` parameter set (`check_system`), ``--set``, ``run(parameters=...)``, a sweep's
-    grid, the reference's scenario (`cosim.engine.execution.check_parameters`).
+    grid, the reference's scenario (`cosim.engine.scenarios.check_parameters`).
 
     ``variables``: ``{component: {name: fmpy ModelVariable}}`` (None for a component whose
     FMU could not be read: its values are not checked); ``values``: ``{(component,

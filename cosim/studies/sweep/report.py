@@ -96,7 +96,7 @@ def write_alpha_report(rows: Sequence[dict], out_dir, metric: str = "body_acc_rm
     lines += [f"![alpha study]({figure.name})", ""]
     path = out_dir / "alpha_report.md"
     path.write_text("\n".join(lines))
-    from cosim.engine.execution import finite_only
+    from cosim.engine.results import finite_only
     (out_dir / "alpha_study.json").write_text(json.dumps(finite_only(
         [{"group": dict(g), metric: s, **o} for g, s, o, _ in studies])[0], indent=1,
         allow_nan=False) + "\n")
