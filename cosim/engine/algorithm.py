@@ -45,6 +45,7 @@ import numpy as np
 from cosim.errors import CosimError, Terminated, UsageError
 from cosim.engine.core import CoreLoop, check_core, compiled_core
 from cosim.engine.lifecycle import check_signals
+from cosim.engine.observers import Observer
 
 ALGORITHMS = ("gauss-seidel", "jacobi")
 
@@ -65,8 +66,8 @@ class Slave(Protocol):
 class Route:
     """Where one slave's inputs come from and where its outputs go, as indices into the
     flat value vector of the system. ``buffer`` receives the gathered inputs; an
-    `cosim.engine.fmu.FmuSlave` lends its own ctypes input buffer, so the gather writes straight into
-    the memory that ``fmi2SetReal`` reads."""
+    `cosim.engine.fmu.FmuSlave` lends its own ctypes input buffer, so the gather writes
+    straight into the memory that ``fmi2SetReal`` reads."""
 
     slave: object
     inputs: np.ndarray  # indices of the values that feed the slave's inputs, in input order
@@ -233,7 +234,8 @@ BLOCK = 1000
 
 def run_steps(routes: Sequence[Route], values: np.ndarray, n_steps: int, step: float,
               algorithm: str = "gauss-seidel", t0: float = 0.0,
-              inputs: SystemInputs | None = None, observers=(), core: str = "auto",
+              inputs: SystemInputs | None = None, observers: Sequence[Observer] = (),
+              core: str = "auto",
               block: int = BLOCK) -> str:
     """Step the system ``n_steps`` times; returns the loop that ran, "c" or "python".
 
@@ -243,11 +245,11 @@ def run_steps(routes: Sequence[Route], values: np.ndarray, n_steps: int, step: f
     ``observe(k, times, rows)`` receives a block of consecutive points from k on: their
     times and the value vector at each (one row per point, k = 1..n_steps).
 
-    ``core``: "c" runs the loop in C (`cosim.engine.core.compiled_core`; every slave must offer
-    ``fmi_functions()``, as `cosim.engine.fmu.FmuSlave` does), "python" in Python, "auto" in C where
-    it can. Both do the same floating-point operations in the same order: the numbers
-    are the same bit for bit. If a slave fails, the observers have seen every step
-    completed before the failure, and its `cosim.errors.CosimError` is raised.
+    ``core``: "c" runs the loop in C (`cosim.engine.core.compiled_core`; every slave must
+    offer ``fmi_functions()``, as `cosim.engine.fmu.FmuSlave` does), "python" in Python,
+    "auto" in C where it can. Both do the same floating-point operations in the same
+    order: the numbers are the same bit for bit. If a slave fails, the observers have seen
+    every step completed before the failure, and its `cosim.errors.CosimError` is raised.
     """
     check_core(core)
     if algorithm not in STEPPERS:

@@ -28,7 +28,7 @@ import os
 import time as _time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Optional
+from typing import List, Optional, Sequence
 
 import numpy as np
 
@@ -40,8 +40,8 @@ from cosim.engine.lifecycle import (OutputFolder, check_signals, deferred_signal
                                     os_error_message, temporary_directory)
 from cosim.engine.limits import check_room
 from cosim.engine.names import did_you_mean, parameter_key, split_name
-from cosim.engine.observers import (CsvRecorder, EnvelopeObserver, MemoryRecorder,
-                                    ProgressObserver)
+from cosim.engine.observers import (CsvRecorder, EnvelopeObserver, MemoryRecorder, Observer,
+                                    ProgressObserver, RunObserver)
 from cosim.engine.params import finite, positive
 from cosim.engine.results import (RunResult, RunSettings, divergence, run_files, write_refused,
                                   write_summary)
@@ -92,7 +92,8 @@ def run_guarded(out_dir, work, command: str = "mr-cosim run"):
 
 def simulate(system, *, duration: float, step: float, scenario: Optional[str] = None,
              parameters: Optional[dict] = None, inputs=None, record=None, order=None,
-             observers=(), out_dir=None, output_interval: Optional[float] = None,
+             observers: Sequence[RunObserver] = (), out_dir=None,
+             output_interval: Optional[float] = None,
              algorithm: str = "gauss-seidel", extrapolation: Optional[str] = None,
              progress: Optional[bool] = None, t0: float = 0.0,
              replace: Optional[dict] = None, timed: bool = False,
@@ -260,7 +261,8 @@ class Execution:
     # ----------------------------------------------------------------------------- the run
 
     def run(self, *, scenario: Optional[str] = None, parameters: Optional[dict] = None,
-            inputs=None, record=None, order=None, observers=(), out_dir=None,
+            inputs=None, record=None, order=None, observers: Sequence[RunObserver] = (),
+            out_dir=None,
             progress: Optional[bool] = None, timed: bool = False) -> RunResult:
         """Load, bind, set, initialise, step and free; returns the :class:`RunResult`.
 
@@ -426,7 +428,7 @@ class Execution:
             return inputs.sample(times)[:, cols]
         return SystemInputs(slots, rows)
 
-    def _units(self, record_cols, observers) -> dict:
+    def _units(self, record_cols, observers: Sequence[Observer]) -> dict:
         """The unit of each recorded signal (its FMU variable's, or that of the input a
         system connector drives), and those the observers give."""
         units = {"time": "s"}
@@ -445,8 +447,9 @@ class Execution:
                 units.update(obs.units())
         return units
 
-    def _run(self, names_order, start_values, inputs, record, observers, out_dir, settings,
-             progress, timed) -> RunResult:
+    def _run(self, names_order, start_values, inputs, record,
+             observers: Sequence[RunObserver], out_dir, settings, progress,
+             timed) -> RunResult:
         """The phases after the read: bind, load, initialise, step, collect."""
         bound = self._bind(inputs, record, observers, out_dir, settings, progress)
         started = _time.perf_counter()
@@ -476,7 +479,8 @@ class Execution:
         ended = _time.perf_counter()
         return self._collect(bound, outcome, settings, out_dir, started, ended, timed)
 
-    def _bind(self, inputs, record, observers, out_dir, settings, progress) -> "_Binding":
+    def _bind(self, inputs, record, observers: Sequence[RunObserver], out_dir, settings,
+              progress) -> "_Binding":
         """The bind phase, before any FMU loads: the value vector (the system inputs first,
         then the outputs that are read), where each connection's input takes its value,
         the recorded columns and the observers' (told once), the room the rows need
@@ -652,7 +656,7 @@ class Execution:
         return result
 
 
-def _metrics(observers) -> tuple:
+def _metrics(observers: Sequence[Observer]) -> tuple:
     """``(metrics, metric_errors)``: what the observers with ``metrics()`` computed; a metric
     that cannot be computed (a run that diverged) is None, with the reason."""
     metrics, metric_errors = {}, {}
@@ -684,8 +688,8 @@ class _Binding:
     recorder: object  # CsvRecorder or MemoryRecorder
     csv_path: Optional[Path]
     display: EnvelopeObserver
-    observers: list  # every observer: the recorder, the given ones, progress, display
-    feed: list  # what the loop feeds (the observers, behind the inputs' maps)
+    observers: List[Observer]  # the recorder, the given ones, progress, display
+    feed: List[Observer]  # what the loop feeds (the observers, behind the inputs' maps)
 
 
 @dataclass
@@ -709,7 +713,7 @@ class _MappedInputs:
     """Computes, in each block of rows, the value an input gets through its connection's
     map (``a * source + b``, as the loops compute it), then hands the rows on."""
 
-    def __init__(self, mapped, observers):
+    def __init__(self, mapped, observers: Sequence[Observer]):
         self.mapped, self.observers = mapped, observers
 
     def observe(self, k, times, rows):

@@ -13,14 +13,46 @@ vector at each (one row per point; the loop hands over a block of steps at a tim
 A layer on the master adds its own observers (the car's metrics:
 :class:`cosim.car.metrics.MetricsObserver`).
 - :class:`ProgressObserver` drives a tqdm progress bar on an interactive terminal.
+
+What an observer is, is the `Observer` Protocol (the loop's view: ``observe`` and
+``close``) and `RunObserver` (one that `cosim.engine.execution.Execution.run` is given:
+also the ``signals`` it reads and ``bind``), beside `cosim.engine.algorithm.Slave` and
+`cosim.engine.inputs.InputSource`. Its one reason to change: what is watched and kept of a
+run.
 """
 from __future__ import annotations
 
 import io
 import sys
 from pathlib import Path
+from typing import Protocol, Sequence
 
 import numpy as np
+
+__all__ = ["Observer", "RunObserver", "CsvRecorder", "MemoryRecorder", "ProgressObserver",
+           "EnvelopeObserver", "read_result_csv"]
+
+
+class Observer(Protocol):
+    """What watches the loop: ``observe(k, times, rows)`` gets a block of consecutive
+    communication points from k on, their times and the value vector at each (one row per
+    point; it may read, never change them); ``close()`` ends the run (also when it
+    failed)."""
+
+    def observe(self, k: int, times: np.ndarray, rows: np.ndarray) -> None: ...
+
+    def close(self) -> None: ...
+
+
+class RunObserver(Observer, Protocol):
+    """An observer given to `cosim.engine.execution.Execution.run`: ``signals``, the names
+    it reads (resolved like ``record``), and ``bind(columns)``, their indices into the value
+    vector, called once before the run; optionally ``metrics()`` and ``units()`` (dicts
+    merged into the result's ``metrics`` and ``units``)."""
+
+    signals: Sequence[str]
+
+    def bind(self, columns: Sequence[int]) -> None: ...
 
 
 
