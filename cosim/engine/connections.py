@@ -65,7 +65,7 @@ def connection_maps(system, variables: Mapping, definitions: Mapping
     ``ssd:Units``, else by its FMU's ``UnitDefinitions`` (for a system connector: by the
     FMU at the other end). Where the two units differ (and ``suppressUnitConversion`` is
     not set), both must be defined, with the same base-unit exponents."""
-    from cosim.engine.ssp import Problem
+    from cosim.engine.ssp.model import Problem
     maps: Dict[Key, Tuple[float, float]] = {}
     problems: list = []
     declared = getattr(system, "connector_units", {}) or {}
