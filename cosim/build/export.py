@@ -124,7 +124,7 @@ def exchange_order(connections: Sequence, depends: Dict[str, Dict[str, Optional[
 
     Parameters
     ----------
-    connections : sequence of cosim.engine.system.Connection
+    connections : sequence of cosim.engine.ssp.Connection
         Between components (no system connectors).
     depends : ``{component: {output: set of input names or None (all inputs)}}``
     inputs_of : ``{component: its input names}``, for the outputs declared as depending on
@@ -215,7 +215,7 @@ def _requirements(files: Dict[str, Path]) -> str:
 
 
 def _is_python_fmu(md) -> bool:
-    """A pythonfmu FMU (its binary embeds CPython), as `cosim.engine.algorithm.FmuSlave` tells."""
+    """A pythonfmu FMU (its binary embeds CPython), as `cosim.engine.fmu.FmuSlave` tells."""
     return (md.generationTool or "").startswith("PythonFMU")
 
 
@@ -275,7 +275,7 @@ def export_system(out, system=None, scenario: Optional[str] = "combined",
         Unknown scenario, a step that is not > 0, connections to system outputs, an
         algebraic loop of direct feed-through (see `exchange_order`), or with ``native`` a
         component that is a Python FMU.
-    cosim.engine.system.SystemDescriptionError
+    cosim.errors.SystemDescriptionError
         The system does not fit its FMUs.
     """
     from fmpy import read_model_description
@@ -284,7 +284,7 @@ def export_system(out, system=None, scenario: Optional[str] = "combined",
     from fmpy.model_description import (CoSimulation, DefaultExperiment, ModelDescription,
                                         ModelVariable, Unknown)
 
-    from cosim.engine.system import open_system, parameter_set
+    from cosim.engine.ssp import open_system, parameter_set
 
     if not (isinstance(step, (int, float)) and step > 0):
         raise UsageError(f"step must be a number > 0 [s] but was {step!r}")

@@ -130,7 +130,7 @@ class ReferenceResult:
     stuck_time: Dict[str, float] = field(default_factory=dict)  # per corner, time stuck [s]
 
     def data(self) -> Dict[str, np.ndarray]:
-        """``{"time": ..., **series}``, like ``cosim.engine.execution.RunResult.data()``."""
+        """``{"time": ..., **series}``, like ``cosim.engine.results.RunResult.data()``."""
         return {"time": self.time, **self.series}
 
 

@@ -15,6 +15,7 @@ import numpy as np
 from controller_fmu import control_laws as laws
 from controller_fmu import observer as obs
 from cosim.car.constants import COMPONENTS, DAMPERS
+from cosim.engine.names import parameter_key
 from cosim.engine.params import finite
 from cosim.errors import UsageError
 from damper_fmu import physics as damper
@@ -59,16 +60,6 @@ class ReferenceSetup:
         return self.observer.sample_period
 
 
-def _key(key) -> Tuple[str, str]:
-    if isinstance(key, tuple) and len(key) == 2 and all(isinstance(k, str) for k in key):
-        return key
-    if isinstance(key, str) and "." in key:
-        element, variable = key.split(".", 1)
-        return element, variable
-    raise UsageError(f"parameter key must be (component, variable) or 'component.variable' "
-                     f"but was {key!r}")
-
-
 def _boolean(name: str, value) -> bool:
     if isinstance(value, (bool, np.bool_)):
         return bool(value)
@@ -109,7 +100,7 @@ def resolve_parameters(scenario, parameters: Optional[Mapping] = None,
         base = {}
     elif isinstance(scenario, str):
         from cosim.car import constants
-        from cosim.engine.execution import system_parameters
+        from cosim.engine.scenarios import system_parameters
         base = system_parameters(constants.DEFAULT_SYSTEM if system is None else system, scenario,
                                  parameters)
     elif isinstance(scenario, Mapping):
@@ -123,7 +114,12 @@ def resolve_parameters(scenario, parameters: Optional[Mapping] = None,
             raise UsageError(f"parameters must be a dict {{(component, variable): value}} but "
                              f"was {source!r}")
         for key, value in source.items():
-            values[_key(key)] = value
+            if not (isinstance(key, tuple) and len(key) == 2
+                    and all(isinstance(k, str) for k in key)
+                    or isinstance(key, str) and "." in key):
+                raise UsageError(f"parameter key must be (component, variable) or "
+                                 f"'component.variable' but was {key!r}")
+            values[parameter_key(key)] = value
     if sample_period is not None:
         given = values.get(("controller", "sample_period"))
         if given is not None and given != sample_period:

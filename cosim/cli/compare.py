@@ -90,7 +90,7 @@ def _cmd_compare(args) -> int:
         doc = result.to_json()
         if "convergence" in extra:
             doc["convergence"] = extra["convergence"]
-        from cosim.engine.execution import strict_json
+        from cosim.engine.results import strict_json
         print(json.dumps(strict_json(doc), allow_nan=False))
     else:
         print(markdown_table(result))

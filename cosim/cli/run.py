@@ -97,7 +97,7 @@ def _figure_failed(result, out: Path, figure: Path, exc: OSError) -> None:
     import contextlib
 
     from cosim.engine.lifecycle import os_error_message
-    from cosim.engine.execution import write_summary
+    from cosim.engine.results import write_summary
     with contextlib.suppress(OSError):
         figure.unlink()
     result.status = "failed"
@@ -113,9 +113,10 @@ def _cmd_run(args) -> int:
     """Any FMI 2.0 co-simulation SSP; the car (a system with a ``vehicle`` component) gets
     its road, its default recording and its metrics (cosim.car.experiment)."""
     from cosim.car import experiment as car
-    from cosim.engine.algorithm import CosimError
-    from cosim.engine.lifecycle import Interrupted, exit_code
-    from cosim.engine.execution import Execution, TableInputs, run_guarded
+    from cosim.errors import CosimError, Interrupted
+    from cosim.engine.lifecycle import exit_code
+    from cosim.engine.execution import Execution, run_guarded
+    from cosim.engine.inputs import TableInputs
     from cosim.figures.style import check_dpi
     out = Path(args.out)
     given = given_options(args, _ROAD_OPTIONS)

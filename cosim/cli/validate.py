@@ -10,9 +10,9 @@ import sys
 from pathlib import Path
 from typing import List
 
-from cosim.errors import UsageError
+from cosim.errors import ToolError, UsageError
 from cosim.validation import (DEFAULT_FILE_TIMEOUT, DEFAULT_STEP, DEFAULT_STOP, DEFAULT_TIMEOUT,
-                            Experiment, ToolError, format_file, format_summary, validate,
+                            Experiment, format_file, format_summary, validate,
                             write_junit)
 
 
@@ -68,7 +68,7 @@ def _cmd_validate(args) -> int:
         print(f"mr-cosim validate: error: the checker itself failed: {e}", file=sys.stderr)
         return 3
     except KeyboardInterrupt as e:
-        from cosim.engine.lifecycle import Interrupted
+        from cosim.errors import Interrupted
         if isinstance(e, Interrupted):
             raise  # the CLI's main says so and exits 128 + the signal's number
         print("mr-cosim validate: interrupted", file=sys.stderr)
@@ -77,7 +77,7 @@ def _cmd_validate(args) -> int:
         print(f"mr-cosim validate: internal error: {type(e).__name__}: {e}", file=sys.stderr)
         return 3
     if args.json:
-        from cosim.engine.execution import strict_json
+        from cosim.engine.results import strict_json
         print(json.dumps(strict_json(report), indent=2, allow_nan=False))
     else:
         print(format_summary(report))
@@ -149,7 +149,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 def main(argv=None) -> int:
     """``python -m cosim.validation PATH...`` (the same as ``mr-cosim validate``)."""
-    from cosim.engine.lifecycle import Interrupted, deferred_signals, exit_code
+    from cosim.engine.lifecycle import deferred_signals, exit_code
+    from cosim.errors import Interrupted
     parser = _configure(argparse.ArgumentParser(prog="mr-cosim validate"))
     args = parser.parse_args(argv)
     try:

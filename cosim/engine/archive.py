@@ -2,8 +2,8 @@
 is written, and again while writing.
 
 Every archive the package unpacks goes through `extract`: an ``.ssp`` in
-`cosim.engine.system.open_system`, each ``.fmu`` that `cosim.engine.execution.Execution` loads. `check_archive`
-does the same checks from the zip directory alone (nothing written; `cosim.engine.system`
+`cosim.engine.ssp.open_system`, each ``.fmu`` that `cosim.engine.execution.Execution` loads. `check_archive`
+does the same checks from the zip directory alone (nothing written; `cosim.engine.ssp`
 checks every FMU of a system with it before reading its model description). A refusal is
 an `ArchiveError` (a ``ValueError``) that names the file, the entry, the figure and the
 limit, and says how to raise the limit.
@@ -72,9 +72,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Dict, List, Optional, Sequence, Tuple
 
-from cosim.errors import UsageError
+from cosim.errors import ArchiveError, CorruptArchiveError, UsageError
 
-__all__ = ["ArchiveError", "CorruptArchiveError", "Limits", "current_limits", "read_size",
+__all__ = ["Limits", "current_limits", "read_size",
            "check_archive", "extract",
            "DEFAULT_MAX_UNPACKED_BYTES", "DEFAULT_MAX_COMPRESSION_RATIO", "LARGE_ENTRY_BYTES",
            "ENV_MAX_UNPACKED_BYTES", "ENV_MAX_COMPRESSION_RATIO", "format_bytes",
@@ -94,19 +94,6 @@ _EOCD = b"PK\x05\x06"
 _EOCD64 = b"PK\x06\x06"
 _LOCATOR64 = b"PK\x06\x07"
 _LOCAL = b"PK\x03\x04"
-
-
-class ArchiveError(UsageError):
-    """An archive that is refused: ``label`` names the file, ``reason`` says why."""
-
-    def __init__(self, label: str, reason: str):
-        self.label = str(label)
-        self.reason = reason
-        super().__init__(f"{self.label}: {reason}")
-
-
-class CorruptArchiveError(ArchiveError, zipfile.BadZipFile):
-    """Not a zip archive, or a truncated or corrupt one (also a ``zipfile.BadZipFile``)."""
 
 
 @dataclass(frozen=True)

@@ -296,7 +296,7 @@ def _libcosim_example(sources) -> str:
 def _limits(_sources) -> str:
     from cosim.engine import archive
     from cosim.car import road
-    from cosim.engine.execution import ENV_MAX_MEMORY_BYTES
+    from cosim.engine.limits import ENV_MAX_MEMORY_BYTES
     from cosim.runs import spec
 
     def size(n):

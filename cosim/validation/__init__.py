@@ -77,7 +77,6 @@ _EXPORTS = {
                     "experiment"),
     **dict.fromkeys(("format_file", "format_summary", "write_junit", "junit_xml",
                      "severity_table"), "reports"),
-    "ToolError": "records",
     **dict.fromkeys(("STATIC_CHECKS", "BEHAVIOUR_CHECKS", "DERIVED_CHECKS", "FMU_CHECKS",
                      "SSP_CHECKS", "SEVERITIES"), "catalogue"),
 }

@@ -20,7 +20,8 @@ from typing import Callable, Dict, List, Optional, Tuple
 
 from cosim.validation.catalogue import BEHAVIOUR_CHECKS, GROUPS, MULTI_INSTANCE_GROUPS, PROBE_GROUPS
 from cosim.validation.model import Model
-from cosim.validation.records import Checks, ToolError, check_result, listing
+from cosim.errors import ToolError
+from cosim.validation.records import Checks, check_result, listing
 
 
 #: Prefix of the temporary folders the child processes extract FMUs into.

@@ -265,7 +265,7 @@ _SSP: Dict[str, Tuple[str, str]] = {
     "unconnected inputs": (
         "info", "FMI 2.0.4 §2.2.7: an input that is not set keeps its start value"),
     "mr-cosim run": (
-        "info", "this project's master (cosim.engine.system.open_system, check_system): whether "
+        "info", "this project's master (cosim.engine.ssp.open_system, check_system): whether "
         "mr-cosim run can run the system"),
 }
 

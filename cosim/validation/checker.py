@@ -108,7 +108,8 @@ def check_fmu(path, *, label: Optional[str] = None, experiment: Experiment = Exp
 
 
 def _mrcosim_check(path: Path, out: Checks) -> None:
-    from cosim.engine.system import SystemDescriptionError, open_system
+    from cosim.engine.ssp import open_system
+    from cosim.errors import SystemDescriptionError
     t = time.perf_counter()
     try:
         with open_system(path, check=True):

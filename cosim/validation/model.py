@@ -254,7 +254,8 @@ def read_fmu_model(path: Path) -> Tuple[Optional[Model], List[str]]:
     """The model description of an FMU file: (model, []) or (None, problems)."""
     from lxml import etree
 
-    from cosim.engine.archive import ArchiveError, check_archive
+    from cosim.engine.archive import check_archive
+    from cosim.errors import ArchiveError
     try:
         check_archive(path, kind="FMU")  # the limits before a byte is unpacked
         with zipfile.ZipFile(path) as z:

@@ -1,5 +1,5 @@
 """What the checker records: a check's result (its name, status, severity, reference, message,
-seconds), a file's entry, the collector `Checks` of one file, and `ToolError`, the checker's
+seconds), a file's entry, the collector `Checks` of one file (`cosim.errors.ToolError`: the checker's
 own failure. One reason to change: the shape of a result in the report.
 """
 from __future__ import annotations
@@ -7,17 +7,11 @@ from __future__ import annotations
 import time
 from typing import Callable, Iterable, List, Tuple
 
-from cosim.errors import MrCosimError
 from cosim.validation.catalogue import FMU_OF_SSP, SEVERITIES
 
 
 # UsageError (cosim.errors): bad command-line input, a missing path, one that is neither
 # an FMU nor an SSP, an option out of range, an output that cannot be written (exit code 2).
-
-
-class ToolError(MrCosimError, RuntimeError):
-    """The checker itself failed while it ran (a temporary folder it cannot make, a report
-    it cannot write): exit code 3, never an FMU's error."""
 
 
 def check_result(kind: str, name: str, status: str, message: str, seconds: float = 0.0) -> dict:

@@ -10,7 +10,8 @@ import time
 from pathlib import Path
 from typing import Dict, List, Optional, Tuple
 
-from cosim.engine.system import FMU_TYPE, NAMESPACES, _did_you_mean
+from cosim.engine.names import did_you_mean
+from cosim.engine.ssp import FMU_TYPE, NAMESPACES
 from cosim.validation.catalogue import SSP_CHECKS
 from cosim.validation.model import Model, Var, as_float, local_name, read_fmu_model, unit_of
 from cosim.validation.records import Checks, listing
@@ -185,7 +186,7 @@ def _connectors(components, out: Checks, conversions: List[str]) -> None:
             v = variables.get(cname)
             if v is None:
                 problems.append(f"{where}: names no variable of {comp.source}"
-                                + _did_you_mean(cname, variables))
+                                + did_you_mean(cname, variables))
                 continue
             if kind != v.causality:
                 problems.append(f"{where}: kind {kind!r}, but the FMU variable has causality "
@@ -354,7 +355,7 @@ def _endpoint(element, connector, comps, subs, own, units, where, side, problems
     if element is None:
         if connector not in own:
             problems.append(f"{where}: the system has no connector {connector!r}"
-                            + _did_you_mean(connector, own))
+                            + did_you_mean(connector, own))
             return None
         kind, ty, unit = own[connector]
         ok = _IN_KINDS if side == "start" else _OUT_KINDS  # seen from inside the system
@@ -367,11 +368,11 @@ def _endpoint(element, connector, comps, subs, own, units, where, side, problems
                         for c in subs[element].iterfind("ssd:Connectors/ssd:Connector", NAMESPACES)}
         else:
             problems.append(f"{where}: no element {element!r} in this system"
-                            + _did_you_mean(element, list(comps) + list(subs)))
+                            + did_you_mean(element, list(comps) + list(subs)))
             return None
         if connector not in declared:
             problems.append(f"{where}: {element!r} declares no connector {connector!r}"
-                            + _did_you_mean(connector, declared))
+                            + did_you_mean(connector, declared))
             return None
         kind, ty, unit = declared[connector]
         ok = _OUT_KINDS if side == "start" else _IN_KINDS

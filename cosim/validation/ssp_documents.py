@@ -1,7 +1,7 @@
 """Reading an SSP for its checks: the SSD and SSV trees valid against the SSP 1.0 schemas, the
 units of a Units element, a component and its connectors, source URIs, the walk over the
 systems nested in a system. The namespaces are the engine's
-(`cosim.engine.system.NAMESPACES`). One reason to change: how an SSP's documents are read.
+(`cosim.engine.ssp.NAMESPACES`). One reason to change: how an SSP's documents are read.
 """
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ from pathlib import Path
 from typing import Dict, List, Optional, Tuple
 from urllib.parse import unquote, urlparse
 
-from cosim.engine.system import NAMESPACES
+from cosim.engine.ssp import NAMESPACES
 from cosim.validation.model import BASE_UNITS, Model, Var, as_float, as_int, unit_of
 from cosim.validation.schemas import ssp_schema
 

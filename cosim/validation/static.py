@@ -94,7 +94,8 @@ def static_checks(path: Path, out: Checks):
     from lxml import etree
     import fmpy
 
-    from cosim.engine.archive import ArchiveError, CorruptArchiveError, check_archive
+    from cosim.engine.archive import check_archive
+    from cosim.errors import ArchiveError, CorruptArchiveError
 
     t = time.perf_counter()
     try:  # cosim.engine.archive's rules: a whole zip archive, safe entries, the unpacking limits
