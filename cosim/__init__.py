@@ -2,16 +2,18 @@
 
 The public face, all a script or a notebook needs::
 
-    from cosim import generate_road, run
-    road = generate_road("D", speed_kmh=40.0, duration=20.001, dt=0.001, seed=1)
+    from cosim import RoadSpec, plot, run
+    road = RoadSpec("D", speed_kmh=40.0, seed=1).for_run(duration=20.0, step=0.001)
     result = run("fmus/FullVehicle.ssp", scenario="combined", road=road, duration=20.0)
-    result.metrics["body_acc_rms"], result.data()["vehicle.a_g"]
+    result.metrics["body_acc_rms"], result.units["body_acc_rms"], result.data()["vehicle.a_g"]
+    plot(result, ["vehicle.a_g", "vehicle.defl_FR"], out="combined.png")
 
 =================  ========================================================================
 `simulate`         any SSP system on the domain-free master (`cosim.engine`) -> RunResult
 `Execution`        the master with its FMUs loaded once, for many runs of one system
 `run`              the paper's car on a road (`cosim.car`) -> RunResult with its metrics
-`generate_road`    an ISO 8608 road profile for `run` (`cosim.car.road`)
+`RoadSpec`         an ISO 8608 road for `run`, one step longer than the run (`cosim.car.road`)
+`plot`             recorded signals of runs, one per panel (`cosim.figures.signals`)
 `validate`         the compliance checks of FMUs and SSPs (`cosim.validation`) -> a report
 `__version__`      the installed distribution's version
 =================  ========================================================================
@@ -22,14 +24,15 @@ signal handlers are installed) imports nothing heavy.
 """
 from __future__ import annotations
 
-__all__ = ["simulate", "Execution", "run", "generate_road", "validate", "__version__"]
+__all__ = ["simulate", "Execution", "run", "RoadSpec", "plot", "validate", "__version__"]
 
 #: Where each public name lives.
 _PUBLIC = {
     "simulate": "cosim.engine.execution",
     "Execution": "cosim.engine.execution",
     "run": "cosim.car.experiment",
-    "generate_road": "cosim.car.road",
+    "RoadSpec": "cosim.car.road",
+    "plot": "cosim.figures.signals",
     "validate": "cosim.validation",
 }
 

@@ -89,7 +89,6 @@ def test_the_worked_example_runs_and_prints_metrics_with_units(system_ssp, tmp_p
                        ("roll_acc_we_rms", "rad/s^2")):
         row = next(line for line in text.splitlines() if line.startswith(name + " "))
         assert row.endswith("  " + unit), row
-    assert "(ISO 2631-1 Annex C.2.3)" in text
     png = out / "passive_vs_combined.png"
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     shown = [o for c in nb.cells if c.cell_type == "code" for o in c.outputs

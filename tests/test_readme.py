@@ -106,3 +106,51 @@ def test_the_twins_tables_in_the_docs_are_what_mr_cosim_twins_prints(twins_evide
     assert _block("twins") == table.strip(), (
         "the block 'twins' is not what mr-cosim twins gives now; run: "
         "mr-cosim docs --write --block twins")
+
+
+# ------------------------------------------------------------------------ the public face
+def _python_sources() -> dict:
+    """The Python the README and the worked example show: ``{where: source}``."""
+    out = {f"README.md block {i}": block
+           for i, block in enumerate(re.findall(r"```python\n(.*?)```", README, flags=re.S))}
+    nb = json.loads((ROOT / "docs" / "worked_example.ipynb").read_text(encoding="utf-8"))
+    for i, cell in enumerate(nb["cells"]):
+        if cell["cell_type"] == "code":
+            out[f"worked_example.ipynb cell {i}"] = "".join(cell["source"])
+    return out
+
+
+def test_the_readme_and_the_notebook_use_only_the_public_face():
+    """Every import of the package they show is ``from cosim import ...`` of a public name."""
+    import ast
+
+    import cosim
+    sources = _python_sources()
+    assert any(k.startswith("README") for k in sources) and len(sources) > 3
+    seen = set()
+    for where, source in sources.items():
+        for node in ast.walk(ast.parse(source)):
+            if isinstance(node, ast.ImportFrom) and (node.module or "").startswith("cosim"):
+                assert node.module == "cosim", f"{where}: from {node.module} import ..."
+                names = {a.name for a in node.names}
+                assert names <= set(cosim.__all__), f"{where}: {names - set(cosim.__all__)}"
+                seen |= names
+            elif isinstance(node, ast.Import):
+                assert not any(a.name.startswith("cosim") for a in node.names), where
+    assert {"run", "RoadSpec", "plot"} <= seen
+
+
+@pytest.mark.fmu
+@pytest.mark.slow
+def test_the_readme_python_example_runs(system_ssp, tmp_path, monkeypatch):
+    """The README's Python block as it is written, in a folder whose fmus/ holds the built
+    system; the figure it writes is a PNG and the metric it reads has its unit."""
+    (tmp_path / "fmus").symlink_to(system_ssp.parent, target_is_directory=True)
+    monkeypatch.chdir(tmp_path)
+    block = re.findall(r"```python\n(.*?)```", README, flags=re.S)[0]
+    scope: dict = {}
+    exec(compile(block, "README.md", "exec"), scope)
+    result = scope["result"]
+    assert result.status == "ok" and result.units["body_acc_rms"] == "m/s^2"
+    assert 0.1 < result.metrics["body_acc_rms"] < 10.0  # a class D road at 40 km/h: ~1 m/s^2
+    assert (tmp_path / "combined.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

@@ -78,7 +78,7 @@ def resolve_parameters(scenario, parameters: Optional[Mapping] = None,
     scenario : str, mapping or None
         The name of a parameter set of ``system``: its values are those the master sets,
         read from the same ``.ssv`` and checked by the same function
-        (`cosim.engine.execution.system_parameters`), with ``parameters`` on top; or
+        (`cosim.engine.scenarios.system_parameters`), with ``parameters`` on top; or
         ``{(component, variable): value}`` (keys also as ``"component.variable"``); None:
         no scenario (the FMUs' defaults).
     parameters : mapping, optional

@@ -10,7 +10,7 @@ outside this package (but ``__main__`` modules) imports it. The console script i
                      ``--replace``
 ``__main__``         ``python -m cosim.cli``
 ``run``              ``mr-cosim run``: one run of an SSP system, the car or any other
-``plot``             ``mr-cosim plot``: the signals of runs and cross-check CSVs
+``plot``             ``mr-cosim plot`` (over `cosim.figures.signals`)
 ``compare``          ``mr-cosim compare``
 ``inverse``          ``mr-cosim inverse``
 ``modes``            ``mr-cosim modes``

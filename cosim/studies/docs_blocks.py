@@ -310,7 +310,7 @@ def _limits(_sources) -> str:
         f"{size(archive.LARGE_ENTRY_BYTES)} |",
         f"| (none) | {size(archive.LARGE_ENTRY_BYTES)} | what the entries compressed above "
         "the ratio may unpack to together (a padded zip bomb) |",
-        f"| `{ENV_MAX_MEMORY_BYTES}` | see `cosim.engine.execution.max_memory_bytes` | the rows of a run "
+        f"| `{ENV_MAX_MEMORY_BYTES}` | see `cosim.engine.limits.max_memory_bytes` | the rows of a run "
         "recorded in memory (the Python API without an output folder); a generated road "
         f"({road.ROAD_BYTES_PER_SAMPLE} bytes a sample while it is made) and the coherent "
         "road's spectral grid; the rows of a road CSV or `--input` table as they are read |",

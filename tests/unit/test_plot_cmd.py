@@ -1,4 +1,4 @@
-"""``mr-cosim plot`` (cosim.cli.plot): run folders of short real runs and CSV files written by
+"""``mr-cosim plot`` (cosim.cli.plot over cosim.figures.signals): run folders of short real runs and CSV files written by
 fmpy.util.write_csv from values made here; what is drawn is checked against the values
 (read back by fmpy's own reader for the runs), the units against the FMUs' model
 descriptions, and every figure with the text-overlap check of cosim.figures.style."""
@@ -16,6 +16,7 @@ from fmpy.util import read_csv, write_csv
 from cosim.figures import style as figures
 
 from cosim.cli import plot as plot_cmd
+from cosim.figures import signals
 from cosim.cli.main import main
 
 DURATION = 0.5
@@ -61,12 +62,12 @@ def runs(system_ssp, tmp_path_factory):
 @pytest.mark.fmu
 def test_a_run_folder_is_drawn_with_units_title_and_its_values(runs, fmu_dir):
     from fmpy import read_model_description
-    fig = plot_cmd.plot(runs["passive"])
+    fig = signals.plot(runs["passive"])
     expected = read_csv(str(runs["passive"] / "timeseries.csv"))  # fmpy's reader
     md = read_model_description(str(fmu_dir / "VehiclePlant.fmu"))
     unit = {v.name: v.unit for v in md.modelVariables}
-    assert [ax.get_title() for ax in fig.axes] == list(plot_cmd.BODY_SIGNALS)
-    for ax, signal in zip(fig.axes, plot_cmd.BODY_SIGNALS):
+    assert [ax.get_title() for ax in fig.axes] == list(signals.BODY_SIGNALS)
+    for ax, signal in zip(fig.axes, signals.BODY_SIGNALS):
         (line,) = _lines(ax)  # 501 samples: drawn as they are
         assert np.array_equal(line.get_xdata(), expected["time"])
         assert np.array_equal(line.get_ydata(), expected[signal])
@@ -81,7 +82,7 @@ def test_a_run_folder_is_drawn_with_units_title_and_its_values(runs, fmu_dir):
 
 @pytest.mark.fmu
 def test_overlay_of_two_runs_in_distinct_styles_with_readable_names(runs):
-    fig = plot_cmd.plot([runs["passive"], runs["combined"]], ["vehicle.a_g", "vehicle.defl_FR"])
+    fig = signals.plot([runs["passive"], runs["combined"]], ["vehicle.a_g", "vehicle.defl_FR"])
     assert len(fig.axes) == 2
     legend = [t.get_text() for t in fig.legends[0].get_texts()]
     assert legend == ["passive damper (1800 N·s/m)", "combined (skyhook + attitude)"]
@@ -103,7 +104,7 @@ def test_overlay_of_the_same_scenario_is_told_apart_by_folder(runs, tmp_path):
     import shutil
     other = tmp_path / "passive_again"
     shutil.copytree(runs["passive"], other)
-    fig = plot_cmd.plot([runs["passive"], other], ["vehicle.a_g"])
+    fig = signals.plot([runs["passive"], other], ["vehicle.a_g"])
     assert [t.get_text() for t in fig.legends[0].get_texts()] == ["passive", "passive_again"]
     lines = _lines(fig.axes[0])
     assert lines[0].get_color() != lines[1].get_color()
@@ -120,7 +121,7 @@ def test_cli_overlay_default_out_and_a_run_result_from_python(runs, capsys, syst
     # a RunResult in memory: its own units and settings
     from cosim.car.experiment import run
     result = run(system_ssp, scenario="skyhook", road=None, duration=0.2, progress=False)
-    fig = plot_cmd.plot(result, ["vehicle.defl_FR"])
+    fig = signals.plot(result, ["vehicle.defl_FR"])
     assert fig.axes[0].get_ylabel() == "[m]"
     assert np.array_equal(_lines(fig.axes[0])[0].get_ydata(), result.data()["vehicle.defl_FR"])
     assert "flat road" in fig._suptitle.get_text()
@@ -130,7 +131,7 @@ def test_cli_overlay_default_out_and_a_run_result_from_python(runs, capsys, syst
 def test_a_cross_check_csv_is_drawn_as_written(tmp_path):
     path, cols = _sine_csv(tmp_path / "sine.csv")
     assert path.read_text().startswith('"time","x","der(x)"\n')  # what fmpy writes
-    fig = plot_cmd.plot(path)  # no body signals: the first columns
+    fig = signals.plot(path)  # no body signals: the first columns
     assert [ax.get_title() for ax in fig.axes] == ["x", "der(x)"]
     for ax, name in zip(fig.axes, ["x", "der(x)"]):
         (line,) = _lines(ax)
@@ -145,24 +146,24 @@ def test_default_selection_takes_the_body_signals_else_the_first_four(tmp_path):
     t = np.arange(5) * 0.1
     many = {"time": t, **{f"s{k}": t * k for k in range(7)}}
     write_csv(str(tmp_path / "many.csv"), _structured(many))
-    fig = plot_cmd.plot(tmp_path / "many.csv")
+    fig = signals.plot(tmp_path / "many.csv")
     assert [ax.get_title() for ax in fig.axes] == ["s0", "s1", "s2", "s3"]
     body = {"time": t, "other": t, "vehicle.theta": t, "vehicle.a_g": 2 * t}
     write_csv(str(tmp_path / "body.csv"), _structured(body))
-    fig = plot_cmd.plot(tmp_path / "body.csv")
+    fig = signals.plot(tmp_path / "body.csv")
     assert [ax.get_title() for ax in fig.axes] == ["vehicle.a_g", "vehicle.theta"]
 
 
 def test_the_window_cuts_the_time_range(tmp_path):
     path, cols = _sine_csv(tmp_path / "sine.csv")
     t = cols["time"]
-    fig = plot_cmd.plot(path, ["x"], start=2.0, stop=3.5)
+    fig = signals.plot(path, ["x"], start=2.0, stop=3.5)
     (line,) = _lines(fig.axes[0])
     keep = (t >= 2.0) & (t <= 3.5)
     assert np.array_equal(line.get_xdata(), t[keep])
     assert np.array_equal(line.get_ydata(), cols["x"][keep])
     assert fig.axes[0].get_xlim() == pytest.approx((2.0, 3.5))
-    fig = plot_cmd.plot(path, ["x"], start=9.0)  # open end
+    fig = signals.plot(path, ["x"], start=9.0)  # open end
     assert _lines(fig.axes[0])[0].get_xdata()[-1] == t[-1]
 
 
@@ -173,7 +174,7 @@ def test_long_series_are_drawn_as_a_min_max_envelope_at_screen_resolution(tmp_pa
     x[123_457] = 4.0  # one sample: it must survive the thinning
     path = tmp_path / "long.csv"
     write_csv(str(path), _structured({"time": t, "x": x}))
-    fig = plot_cmd.plot(path, dpi=100)
+    fig = signals.plot(path, dpi=100)
     ax = fig.axes[0]
     assert not _lines(ax)
     (band,) = ax.collections
@@ -213,7 +214,7 @@ def test_arguments_are_results_while_they_exist_then_signals(tmp_path):
     assert plot_cmd.split_arguments([str(a), str(b), "x", "der(x)"]) == \
         ([str(a), str(b)], ["x", "der(x)"])
     assert plot_cmd.split_arguments([str(a), "x", str(b)]) == ([str(a)], ["x", str(b)])
-    fig = plot_cmd.plot([a, b], ["x"])
+    fig = signals.plot([a, b], ["x"])
     assert [t.get_text() for t in fig.legends[0].get_texts()] == ["a.csv", "b.csv"]
     assert figures.text_overlaps(fig) == []
 
@@ -226,7 +227,7 @@ def test_drawing_leaves_pyplot_alone(tmp_path, monkeypatch):
     try:
         monkeypatch.setattr(matplotlib, "use", lambda *a, **k: pytest.fail("matplotlib.use"))
         before = plt.get_fignums()
-        plot_cmd.plot(path, out=tmp_path / "x.png")
+        signals.plot(path, out=tmp_path / "x.png")
         assert matplotlib.get_backend() == "svg" and plt.get_fignums() == before
     finally:
         monkeypatch.undo()
@@ -313,9 +314,9 @@ def test_the_command_line_refuses_without_a_traceback(tmp_path):
 def test_python_api_checks_the_same_things(tmp_path):
     path, _ = _sine_csv(tmp_path / "sine.csv", n=20)
     with pytest.raises(ValueError, match="--from must be a finite time"):
-        plot_cmd.plot(path, start=math.nan)
+        signals.plot(path, start=math.nan)
     with pytest.raises(ValueError, match="--out must end in"):
-        plot_cmd.plot(path, out=tmp_path / "a.eps")
-    assert plot_cmd.plot(path, out=tmp_path / "a.svg") == tmp_path / "a.svg"
+        signals.plot(path, out=tmp_path / "a.eps")
+    assert signals.plot(path, out=tmp_path / "a.svg") == tmp_path / "a.svg"
     with pytest.raises(FileNotFoundError):
-        plot_cmd.plot(Path(tmp_path / "none.csv"))
+        signals.plot(Path(tmp_path / "none.csv"))
