@@ -10,6 +10,8 @@ Dask cluster is opened. A test is marked
   fixture of `USES_DASK`;
 - ``fast`` when it has none of these marks.
 
+A test under tests/unit that builds FMUs stops the collection: that folder builds none.
+
 The lane is kept honest from here: a test marked ``fast`` that starts a process, builds an
 FMU or opens a cluster fails at once, naming what it did (`_fast_lane_guard`), in every run,
 so the full suite (what CI runs) proves the fast lane is what it says.
@@ -32,6 +34,9 @@ USES_DASK = {"client"}
 HEAVY = ("fmu", "native", "libcosim", "subprocess", "slow", "dask")
 
 
+UNIT = Path(__file__).parent / "unit"
+
+
 def pytest_collection_modifyitems(config, items):
     for item in items:
         names = set(getattr(item, "fixturenames", ()))
@@ -39,6 +44,9 @@ def pytest_collection_modifyitems(config, items):
             if fixture in names:
                 for mark in marks:
                     item.add_marker(mark)
+        if item.get_closest_marker("fmu") and UNIT in Path(str(item.fspath)).parents:
+            raise pytest.UsageError(f"{item.nodeid} builds FMUs: tests/unit builds none "
+                                    f"(move it to tests/integration)")
         if names & USES_DASK:
             item.add_marker("dask")
         if not any(item.get_closest_marker(m) for m in HEAVY):
