@@ -108,6 +108,32 @@ def test_the_twins_tables_in_the_docs_are_what_mr_cosim_twins_prints(twins_evide
         "mr-cosim docs --write --block twins")
 
 
+@pytest.mark.subprocess
+def test_the_installed_package_has_every_module_of_the_source_tree(tmp_path):
+    """What pip installed (run from a folder that is not the checkout, so that the checkout's
+    cosim/ is not on sys.path) holds every module of cosim/ and of the FMU packages."""
+    script = ("import importlib, json, pkgutil\n"
+              "names = []\n"
+              "for top in ('cosim', 'vehicle_fmu', 'damper_fmu', 'controller_fmu', 'road_fmu'):\n"
+              "    pkg = importlib.import_module(top)\n"
+              "    names += [top] + [m.name for m in pkgutil.walk_packages(pkg.__path__, top + '.')]\n"
+              "print(json.dumps(sorted(names)))\n")
+    proc = subprocess.run([sys.executable, "-c", script], cwd=tmp_path, capture_output=True,
+                          text=True, timeout=120, env={**os.environ, "PYTHONPATH": ""})
+    assert proc.returncode == 0, proc.stderr
+    installed = set(json.loads(proc.stdout))
+    source = set()
+    for base, tops in ((ROOT, ("cosim",)), (ROOT / "src", ("vehicle_fmu", "damper_fmu",
+                                                         "controller_fmu", "road_fmu"))):
+        for top in tops:
+            for path in (base / top).rglob("*.py"):
+                parts = path.relative_to(base).with_suffix("").parts
+                if "native" in parts:
+                    continue
+                source.add(".".join(parts[:-1] if parts[-1] == "__init__" else parts))
+    assert source - installed == set(), "not installed: pyproject.toml's package list"
+
+
 # ------------------------------------------------------------------------ the public face
 def _python_sources() -> dict:
     """The Python the README and the worked example show: ``{where: source}``."""
