@@ -642,7 +642,8 @@ def command_currents(strategy, params: ControllerParams, theta: float, phi: floa
       (skyhook) and attitude currents exactly i_min or i_max: ``mix_currents`` compares the
       currents with i_max and i_min to recover those decisions, and its ValueError cannot
       occur here;
-    - ``strategy`` is converted to a :class:`Strategy` only if it is not one already.
+    - ``strategy`` is converted to a :class:`Strategy` only if it is not one already, and the
+      angles and rates to Python floats (exact), so that numpy scalars and arrays are taken.
 
     Parameters
     ----------
@@ -680,6 +681,9 @@ def command_currents(strategy, params: ControllerParams, theta: float, phi: floa
         strategy = _as_strategy(strategy)
     (l_f, l_r, half_b_f, half_b_r, on_off, passive, limited, combined, hybrid,
      hybrid_limited) = params._lookup
+    # Python floats, so that every decision below is a bool that indexes the lookup tables
+    # (a numpy.float64 angle or rate would give numpy.bool, which a tuple refuses); exact
+    theta, phi = float(theta), float(phi)
 
     # eq. (13): the branch of each corner (True: compression), see _eq13_compression
     pitch_f, pitch_r = abs(l_f * theta), abs(l_r * theta)
@@ -693,7 +697,7 @@ def command_currents(strategy, params: ControllerParams, theta: float, phi: floa
         c1 = (right or pitch_f >= -roll_f) if front else (right and pitch_f < roll_f)
         c2 = (left or pitch_r >= roll_r) if rear else (left and pitch_r < -roll_r)
         c3 = (right or pitch_r >= -roll_r) if rear else (right and pitch_r < roll_r)
-    v0, v1, v2, v3 = v[0], v[1], v[2], v[3]
+    v0, v1, v2, v3 = float(v[0]), float(v[1]), float(v[2]), float(v[3])
     a0 = v0 < 0.0 if c0 else v0 >= 0.0
     a1 = v1 < 0.0 if c1 else v1 >= 0.0
     a2 = v2 < 0.0 if c2 else v2 >= 0.0
@@ -702,8 +706,8 @@ def command_currents(strategy, params: ControllerParams, theta: float, phi: floa
     if strategy is _PASSIVE:
         return passive, passive, i_attitude
 
-    s0, s1, s2, s3 = zdot_s[0], zdot_s[1], zdot_s[2], zdot_s[3]
-    u0, u1, u2, u3 = zdot_us[0], zdot_us[1], zdot_us[2], zdot_us[3]
+    s0, s1, s2, s3 = float(zdot_s[0]), float(zdot_s[1]), float(zdot_s[2]), float(zdot_s[3])
+    u0, u1, u2, u3 = float(zdot_us[0]), float(zdot_us[1]), float(zdot_us[2]), float(zdot_us[3])
     if strategy is _SKYHOOK or strategy is _COMBINED:
         # eq. (12), _skyhook_on
         d0 = s0 * (s0 - u0) >= 0.0

@@ -374,6 +374,18 @@ def test_command_currents_accepts_lists():
     assert out == command_currents(Strategy.COMBINED, _params(), THETA, PHI, ZS, ZUS, V)
 
 
+@pytest.mark.parametrize("strategy", list(Strategy))
+def test_command_currents_accepts_numpy_scalars_and_arrays(strategy):
+    # numpy.float64 angles and numpy arrays of rates (what a user's signals are) give the
+    # spec composed by hand from plain floats (_by_hand), bit for bit, as Python floats
+    p = _params()
+    out = command_currents(strategy, p, np.float64(THETA), np.float64(PHI), np.array(ZS),
+                           np.array(ZUS), np.array(V))
+    want = _by_hand(strategy, p, THETA, PHI, ZS, ZUS, V)
+    assert [_exact(o) for o in out] == [_exact(w) for w in want]
+    assert all(type(x) is float for x in out[0] + out[1] + out[2])
+
+
 def test_command_currents_rejects_a_bad_strategy():
     with pytest.raises(ValueError, match=r"strategy must be one of .* but was 9"):
         command_currents(9, _params(), THETA, PHI, ZS, ZUS, V)
