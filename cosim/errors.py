@@ -6,7 +6,9 @@
   ``ValueError`` around a call keeps working. Its kinds: a system description that cannot
   be used (:class:`SystemDescriptionError`), a parameter value (:class:`ParameterError`),
   an archive refused (:class:`ArchiveError`, :class:`CorruptArchiveError`), an output
-  folder that cannot be used as it is (:class:`OutputFolderRefused`).
+  folder that cannot be used as it is (:class:`OutputFolderRefused`), an optional
+  dependency that is not installed (:class:`MissingExtra`, from `import_extra`: it names the
+  extra to install).
 - The work failed although the input was good: an FMU failed (:class:`CosimError`; a run
   that left the physical range, :class:`Diverged`), the output folder is in use
   (:class:`OutputFolderBusy`), the C compiler failed (:class:`CompileError`), the checker
@@ -20,18 +22,24 @@ ends there).
 """
 from __future__ import annotations
 
+import importlib
 import signal
 import zipfile
 from pathlib import Path
 from typing import Iterable, Optional
 
 __all__ = ["MrCosimError", "UsageError", "ParameterError", "SystemDescriptionError",
-           "ArchiveError", "CorruptArchiveError", "OutputFolderRefused", "CosimError",
+           "ArchiveError", "CorruptArchiveError", "OutputFolderRefused", "MissingExtra",
+           "import_extra", "DISTRIBUTION", "CosimError",
            "Diverged", "OutputFolderBusy", "CompileError", "ToolError", "Interrupted",
            "Terminated", "STATUS_NAMES"]
 
 #: The names of the FMI 2.0 statuses, by value: what a :class:`CosimError` says
 STATUS_NAMES = ("fmi2OK", "fmi2Warning", "fmi2Discard", "fmi2Error", "fmi2Fatal", "fmi2Pending")
+
+
+#: The distribution's name on the package index: what ``pip install`` takes
+DISTRIBUTION = "mr-suspension-cosim"
 
 
 class MrCosimError(Exception):
@@ -79,6 +87,29 @@ class CorruptArchiveError(ArchiveError, zipfile.BadZipFile):
 
 class OutputFolderRefused(UsageError):
     """The output folder cannot be used as it is (its lock file is a link, a folder...)."""
+
+
+class MissingExtra(UsageError, ImportError):
+    """An optional dependency that is not installed; the message names the extra of
+    pyproject.toml that installs it. Also an ``ImportError``, for code that catches that."""
+
+    def __init__(self, module: str, extra: str, needed_by: str, reason: str = ""):
+        self.module, self.extra, self.needed_by = module, extra, needed_by
+        #: The command that installs what is missing
+        self.install = f'pip install "{DISTRIBUTION}[{extra}]"'
+        super().__init__(f"{needed_by} needs {module}, which is not installed"
+                         f"{f' ({reason})' if reason else ''}: {self.install}")
+
+
+def import_extra(module: str, extra: str, needed_by: str):
+    """``module`` imported, or `MissingExtra` naming ``extra`` (the pyproject.toml extra
+    that installs it) and ``needed_by`` (the command or function that needs it)."""
+    try:
+        return importlib.import_module(module)
+    except ImportError as exc:
+        missing = getattr(exc, "name", None)
+        reason = "" if missing in (None, module) else f"its dependency {missing} is missing"
+        raise MissingExtra(module, extra, needed_by, reason) from None
 
 
 # ----------------------------------------------------------------------------- failed work

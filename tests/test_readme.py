@@ -52,6 +52,27 @@ def test_main_job_commands_of_the_readme_run(tmp_path):
                                          .read_text(encoding="utf-8"))
 
 
+#: mr-cosim with dask hidden (``import dask`` fails, as where the [dask] extra is not
+#: installed): what ``python -m pip install .`` alone gives
+_WITHOUT_DASK = ("import sys; sys.modules['dask'] = sys.modules['distributed'] = None; "
+                 "from cosim.cli.main import main; sys.exit(main(sys.argv[1:]))")
+
+
+@pytest.mark.subprocess
+def test_the_main_job_needs_no_extra(system_ssp, tmp_path):
+    """``pip install .`` installs what the main job's commands use: modes and compare (on a
+    short road) run without dask, which is the extra [dask] of the sweeps; build needs no
+    more than what builds the ``system_ssp`` fixture."""
+    main = _code_blocks()[0].strip()
+    assert main.startswith("python -m pip install . && ")  # no extra named
+    for args in (["modes"], ["compare", "--system", str(system_ssp), "--seeds", "1",
+                             "--duration", "0.05", "--out", str(tmp_path / "compare")]):
+        proc = subprocess.run([sys.executable, "-c", _WITHOUT_DASK, *args], cwd=tmp_path,
+                              capture_output=True, text=True, timeout=300)
+        assert proc.returncode == 0, f"{args}\n{proc.stdout}\n{proc.stderr}"
+    assert (tmp_path / "compare" / "compare.json").is_file()
+
+
 def _block(name: str) -> str:
     from cosim.studies.docs_blocks import find_blocks
     return next(text for _, n, text in find_blocks(ROOT) if n == name).strip()

@@ -38,6 +38,10 @@ def add_parser(subparsers) -> None:
 def _cmd_bench(args) -> int:
     from cosim.studies.bench import run_bench
     from cosim.studies.bench_report import table
+    if args.throughput_runs:
+        from cosim.errors import import_extra
+        import_extra("distributed", "dask", "mr-cosim bench's sweep throughput "
+                     "(--throughput-runs 0 skips it)")
     started = time.perf_counter()
     figures = run_bench(args.system, duration=args.duration,
                         memory_duration=args.memory_duration, memory_step=args.memory_step,

@@ -38,6 +38,8 @@ def _cmd_inverse(args) -> int:
     from cosim.figures.style import check_dpi, check_format
     from cosim.runs.cluster import check_workers
     check_workers(args.workers)
+    from cosim.errors import import_extra
+    import_extra("distributed", "dask", "mr-cosim inverse")
     fmt, dpi = check_format(args.format), check_dpi(args.dpi)
     cfg = load_study(args.config)
     command = " ".join(["mr-cosim"] + [shlex.quote(a) for a in sys.argv[1:]]) \

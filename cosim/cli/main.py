@@ -44,11 +44,8 @@ def _take_recorded():
 
 
 def _version() -> str:
-    try:
-        from importlib.metadata import version
-        return version("mr-suspension-cosim")
-    except Exception:  # a source tree that is not installed
-        return "(not installed)"
+    import cosim  # one way: the installed distribution's version, cosim.__version__
+    return cosim.__version__
 
 
 def make_parser(between=None):

@@ -11,7 +11,7 @@ from typing import Dict
 
 from cosim.car.constants import DEFAULT_SYSTEM
 from cosim.cli.common import split_assignment
-from cosim.errors import Interrupted, UsageError
+from cosim.errors import Interrupted, UsageError, import_extra
 from cosim.runs.cache import CACHE_DIR, Cache
 from cosim.runs.cluster import check_scheduler, check_workers, default_workers
 from cosim.studies.sweep.runner import run_sweep
@@ -141,6 +141,7 @@ def _cmd_sweep(args) -> int:
     check_workers(args.workers)
     check_scheduler(args.scheduler)
     if args.throughput is not None:
+        import_extra("distributed", "dask", "mr-cosim sweep --throughput")
         from cosim.studies.bench import throughput
         for name, value in (("--throughput", args.throughput), ("--repeats", args.repeats)):
             if value < 1:  # before any benchmark runs
@@ -182,6 +183,7 @@ def _cmd_sweep(args) -> int:
         print(f"{len(runs)} runs, {n_cached} cached, {len(runs) - n_cached} to compute; "
               f"swept: {', '.join(swept) or 'nothing'}")
         return 0
+    import_extra("distributed", "dask", "mr-cosim sweep (without --dry-run)")
     print(f"sweep: {len(runs)} runs into {out}"
           + (f" on {args.scheduler}" if args.scheduler else
              f" on {args.workers or default_workers()} local workers"), file=sys.stderr)

@@ -104,13 +104,11 @@ class RunResult:
         return out
 
     def as_dataframe(self):
-        """The recorded rows as a pandas DataFrame indexed by ``time`` (pandas is not a
-        dependency: an ImportError says how to get it)."""
-        try:
-            import pandas as pd
-        except ImportError:
-            raise ImportError("RunResult.as_dataframe needs pandas, which is not installed: "
-                              "pip install pandas (or use as_array() or data())") from None
+        """The recorded rows as a pandas DataFrame indexed by ``time`` (pandas is the extra
+        ``[pandas]``: without it a `cosim.errors.MissingExtra`, an ImportError, names it)."""
+        from cosim.errors import import_extra
+        pd = import_extra("pandas", "pandas", "RunResult.as_dataframe (as_array() and data() "
+                                              "need nothing more)")
         data = self.data()
         return pd.DataFrame({k: v for k, v in data.items() if k != "time"},
                             index=pd.Index(data["time"], name="time"))

@@ -116,6 +116,8 @@ def open_client(workers: Optional[int] = None, scheduler: Optional[str] = None):
     the loopback address, its HTTP server on a free port, everything the workers write (their local folders, the runs' temporary
     folders) in one temporary folder that is removed when the block ends, also after an
     error or a KeyboardInterrupt."""
+    from cosim.errors import import_extra
+    import_extra("distributed", "dask", "a Dask cluster (mr-cosim sweep, inverse, bench)")
     from distributed import Client, LocalCluster
 
     if scheduler:

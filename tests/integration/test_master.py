@@ -291,17 +291,12 @@ def test_the_result_as_fmpy_takes_it_with_units(system_ssp, tmp_path):
 
 
 def test_as_dataframe_names_what_it_needs(system_ssp, monkeypatch):
-    import builtins
+    import sys
     result = run(system_ssp, scenario="passive", road=_road(0.05), duration=0.05)
-    real_import = builtins.__import__
-
-    def no_pandas(name, *args, **kwargs):
-        if name == "pandas":
-            raise ImportError("No module named 'pandas'")
-        return real_import(name, *args, **kwargs)
-    monkeypatch.setattr(builtins, "__import__", no_pandas)
-    with pytest.raises(ImportError, match="needs pandas, which is not installed: pip install "
-                                          "pandas"):
+    monkeypatch.setitem(sys.modules, "pandas", None)  # pandas hidden: import pandas fails
+    with pytest.raises(ImportError, match=r"RunResult.as_dataframe .* needs pandas, which is "
+                                          r"not installed: pip install "
+                                          r'"mr-suspension-cosim\[pandas\]"'):
         result.as_dataframe()
 
 
