@@ -38,14 +38,13 @@ The signal flow, per corner c in FL, FR, RL, RR::
 from __future__ import annotations
 
 import io
-import os
-import tempfile
 import zipfile
 from pathlib import Path
 from typing import Dict, Optional, Tuple
 
 from cosim.car.constants import CORNERS
 from cosim.engine.ssp import FMU_TYPE, SSD_FILE_NAME, Component, Connection, System, check_system
+from cosim.engine.lifecycle import replaced_whole
 from cosim.errors import SystemDescriptionError
 
 __all__ = [
@@ -563,18 +562,8 @@ def _write_if_changed(out: Path, data: bytes) -> bool:
     except OSError:
         pass
     out.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-        os.chmod(tmp, 0o644)  # mkstemp makes it private
-        os.replace(tmp, out)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
+    with replaced_whole(out, binary=True) as f:
+        f.write(data)
     return True
 
 

@@ -184,26 +184,52 @@ def temporary_directory(kind: str, dir=None) -> Iterator[Path]:
 # ----------------------------------------------------------------------------- output folders
 
 
-def write_whole(path, text: str) -> Path:
-    """Write ``text`` to ``path`` whole or not at all: a temporary file in the same folder,
-    then a rename; on an error (a full disk) the temporary file is removed and the error
-    raised, and ``path`` is as it was."""
+def new_file_mode() -> int:
+    """The mode ``open()`` gives a new file: 0o666 less the user's umask (0o644 under umask
+    022). Read from /proc where it can be, because ``os.umask`` only reads it by setting it,
+    for a moment, for every thread of the process."""
+    try:
+        with open("/proc/self/status", encoding="ascii") as f:
+            for line in f:
+                if line.startswith("Umask:"):
+                    return 0o666 & ~int(line.split()[1], 8)
+    except (OSError, ValueError):
+        pass
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return 0o666 & ~mask
+
+
+@contextlib.contextmanager
+def replaced_whole(path, binary: bool = False, newline: Optional[str] = None):
+    """A file to write ``path``'s new content to, whole or not at all: a temporary file in
+    the same folder, with the mode ``open()`` would give (`new_file_mode`, not mkstemp's
+    0600), synced and renamed to ``path`` when the block ends; on an error (a full disk)
+    it is removed and the error raised, and ``path`` is as it was. Text is UTF-8."""
     path = Path(path)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
-        mask = os.umask(0)
-        os.umask(mask)
-        os.chmod(tmp, 0o666 & ~mask)  # as open() would make it, not mkstemp's 0600
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(text)
+        os.fchmod(fd, new_file_mode())
+        with os.fdopen(fd, "wb" if binary else "w",
+                       **({} if binary else {"encoding": "utf-8", "newline": newline})) as f:
+            fd = None
+            yield f
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp, path)
     except BaseException:
+        if fd is not None:
+            os.close(fd)
         with contextlib.suppress(OSError):
             os.unlink(tmp)
         raise
-    return path
+
+
+def write_whole(path, text: str) -> Path:
+    """Write ``text`` to ``path`` whole or not at all (`replaced_whole`)."""
+    with replaced_whole(path) as f:
+        f.write(text)
+    return Path(path)
 
 
 def os_error_message(exc: OSError, what: str = "", hint: str = "") -> str:

@@ -6,13 +6,11 @@ the CSV back, numbers as numbers.
 """
 from __future__ import annotations
 
-import contextlib
 import csv
-import os
-import tempfile
 from pathlib import Path
 from typing import List, Sequence
 
+from cosim.engine.lifecycle import replaced_whole
 from cosim.runs.spec import METRIC_NAMES, RUN_FIELDS, scalar
 
 __all__ = ["result_columns", "table_row", "write_table", "read_table"]
@@ -57,13 +55,11 @@ def write_table(rows: Sequence[dict], out_dir, columns: Sequence[str]) -> dict:
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = {}
     csv_path = out_dir / "results.csv"
-    fd, tmp = tempfile.mkstemp(prefix=".results.", suffix=".csv", dir=out_dir)
-    with os.fdopen(fd, "w", newline="") as f:
+    with replaced_whole(csv_path, newline="") as f:
         w = csv.writer(f)
         w.writerow(columns)
         for r in rows:
             w.writerow([_csv_value(r.get(c)) for c in columns])
-    os.replace(tmp, csv_path)
     paths["csv"] = csv_path
     try:
         import pyarrow as pa
@@ -80,14 +76,8 @@ def write_table(rows: Sequence[dict], out_dir, columns: Sequence[str]) -> dict:
             values = [None if v is None else str(v) for v in values]
         arrays[c] = pa.array(values) if kinds else pa.array(values, type=pa.string())
     pq_path = out_dir / "results.parquet"
-    fd, tmp = tempfile.mkstemp(prefix=".results.", suffix=".parquet", dir=out_dir)
-    os.close(fd)
-    try:
-        pq.write_table(pa.table(arrays), tmp)
-        os.replace(tmp, pq_path)
-    finally:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
+    with replaced_whole(pq_path, binary=True) as f:
+        pq.write_table(pa.table(arrays), f)
     paths["parquet"] = pq_path
     return paths
 
