@@ -27,6 +27,11 @@ second run into the same folder is refused with that name. Every command that wr
 folder takes it (run, compare, sweep, inverse; export-system on the folder of its FMU). The
 lock file is opened without following a link: a symbolic link, a hard link or anything but
 a regular file in its place is refused (`OutputFolderRefused`, a `UsageError`: exit 2).
+The holder removes the lock file when its block ends, before it releases the lock; so a
+process that takes the lock checks that the file it locked is still the one of that name
+(else it was removed meanwhile: it tries again on the new one). Only the holder removes it,
+and never a lock file that another process holds; after a ``kill -9`` it stays, unheld, and
+the next command takes it.
 """
 from __future__ import annotations
 
@@ -270,6 +275,7 @@ class OutputFolder:
         self.path = Path(path)
         self.command = command or " ".join(["mr-cosim", *sys.argv[1:2]]) or "mr-cosim"
         self._fh = None
+        self._locked = False
 
     def __enter__(self) -> Path:
         key = str(self.path.resolve()) if self.path.exists() else str(self.path.absolute())
@@ -284,12 +290,27 @@ class OutputFolder:
         if not os.access(self.path, os.W_OK | os.X_OK):
             raise PermissionError(errno.EACCES, "the output folder is not writable",
                                   str(self.path))
-        fh = self._open_lock(self.path / self.LOCK)
+        fh = self._lock()
+        fh.seek(0)
+        fh.truncate()
+        fh.write(json.dumps({"pid": os.getpid(), "command": self.command,
+                             "started": time.strftime("%Y-%m-%dT%H:%M:%S")}) + "\n")
+        fh.flush()
+        self._fh = fh
+        self._key = key
+        self._held[key] = 1
+        return self.path
+
+    def _lock(self):
+        """The lock file, open and locked (`OutputFolderBusy` if another process holds it):
+        tried again while the file locked is no longer the one of that name (its holder
+        removed it between our open and our lock, `__exit__`)."""
         try:
             import fcntl
         except ImportError:  # pragma: no cover - Windows: no lock, as before
-            fcntl = None
-        if fcntl is not None:
+            return self._open_lock(self.path / self.LOCK)
+        while True:
+            fh = self._open_lock(self.path / self.LOCK)
             try:
                 fcntl.flock(fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
             except OSError:
@@ -304,15 +325,19 @@ class OutputFolder:
                     who = "another mr-cosim process"
                 raise OutputFolderBusy(f"the output folder {self.path} is in use by {who}; "
                                        "wait for it to end or choose another folder") from None
-        fh.seek(0)
-        fh.truncate()
-        fh.write(json.dumps({"pid": os.getpid(), "command": self.command,
-                             "started": time.strftime("%Y-%m-%dT%H:%M:%S")}) + "\n")
-        fh.flush()
-        self._fh = fh
-        self._key = key
-        self._held[key] = 1
-        return self.path
+            if self._still_named(fh):
+                self._locked = True
+                return fh
+            fh.close()  # removed by the holder that ended meanwhile: the new one
+
+    def _still_named(self, fh) -> bool:
+        """Whether the file ``fh`` has open is the one named ``LOCK`` in the folder."""
+        try:
+            named = os.stat(self.path / self.LOCK, follow_symlinks=False)
+        except FileNotFoundError:
+            return False
+        mine = os.fstat(fh.fileno())
+        return (named.st_dev, named.st_ino) == (mine.st_dev, mine.st_ino)
 
     def _open_lock(self, lock: Path):
         """The lock file, opened without following a link (``O_NOFOLLOW``): a symbolic link
@@ -356,5 +381,8 @@ class OutputFolder:
                 with contextlib.suppress(OSError):
                     self._fh.seek(0)
                     self._fh.truncate()
-                self._fh.close()  # releases the lock; the file stays (unlinking it would let
-                # a process that opened it and one that makes it anew both hold "the" lock)
+                    if self._locked and self._still_named(self._fh):
+                        # removed while held, so no other process holds it; one that opened
+                        # it meanwhile finds it gone once it locks it (_lock) and retries
+                        os.unlink(self.path / self.LOCK)
+                self._fh.close()  # releases the lock

@@ -52,6 +52,82 @@ def test_the_lock_file_is_never_followed_and_a_non_regular_one_is_refused(system
     assert not (out / "summary.json").exists()
 
 
+def test_the_lock_file_is_removed_when_the_command_ends(tmp_path):
+    """Before: a .mr-cosim.lock stayed in every output folder."""
+    from cosim.engine.lifecycle import OutputFolder
+    out = tmp_path / "o"
+    with OutputFolder(out, command="mr-cosim run"):
+        assert json.loads((out / OutputFolder.LOCK).read_text())["pid"] == os.getpid()
+    assert list(out.iterdir()) == []
+    with pytest.raises(ZeroDivisionError):  # also when the command fails
+        with OutputFolder(out, command="mr-cosim run"):
+            1 / 0
+    assert list(out.iterdir()) == []
+
+
+_HOLD_CHILD = """
+import sys
+from cosim.engine.lifecycle import OutputFolder
+with OutputFolder(sys.argv[1], command="mr-cosim sweep"):
+    print("held", flush=True)
+    sys.stdin.read()  # until the parent closes it
+"""
+
+
+@pytest.mark.subprocess
+def test_a_lock_another_process_holds_is_never_removed(tmp_path):
+    from cosim.engine.lifecycle import OutputFolder
+    from cosim.errors import OutputFolderBusy
+    out = tmp_path / "o"
+    child = subprocess.Popen([sys.executable, "-c", _HOLD_CHILD, str(out)], cwd=ROOT,
+                             stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+    try:
+        assert child.stdout.readline().strip() == "held"  # the event: the child holds it
+        lock = out / OutputFolder.LOCK
+        inode = lock.stat().st_ino
+        with pytest.raises(OutputFolderBusy, match=rf"in use by mr-cosim sweep \(pid "
+                                                   rf"{child.pid}"):
+            with OutputFolder(out, command="mr-cosim run"):
+                pass
+        assert lock.stat().st_ino == inode  # the refused command left the holder's file
+        assert json.loads(lock.read_text())["pid"] == child.pid
+    finally:
+        child.stdin.close()
+        child.wait(timeout=120)
+    assert child.returncode == 0
+    assert list(out.iterdir()) == []  # removed by its holder as it ended
+
+
+def test_a_lock_file_removed_between_open_and_lock_is_taken_anew(tmp_path, monkeypatch):
+    """The race the removal opens: a command opens the lock file, its holder ends (removes
+    the file, releases the lock), the command locks the file that no longer has the name.
+    It must notice and lock the new file, or two commands would hold "the" lock."""
+    from cosim.engine.lifecycle import OutputFolder
+    out = tmp_path / "o"
+    out.mkdir()
+    (out / OutputFolder.LOCK).write_text("{}\n")
+    real_open = OutputFolder._open_lock
+    opened = []
+
+    def open_then_the_holder_ends(self, lock):
+        fh = real_open(self, lock)
+        opened.append(os.fstat(fh.fileno()).st_ino)
+        if len(opened) == 1:
+            os.unlink(lock)  # what the holder's end does between our open and our lock
+        return fh
+    monkeypatch.setattr(OutputFolder, "_open_lock", open_then_the_holder_ends)
+    with OutputFolder(out, command="mr-cosim run"):
+        assert len(opened) == 2  # tried again on the new file
+        held = (out / OutputFolder.LOCK).stat().st_ino
+        assert held == opened[1]
+        # the file of that name is locked: another open file description cannot take it
+        import fcntl
+        with open(out / OutputFolder.LOCK) as other:
+            with pytest.raises(BlockingIOError):
+                fcntl.flock(other.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+    assert list(out.iterdir()) == []
+
+
 def _other_commands(system_ssp, out):
     return {"run": ["run", "--system", system_ssp, "--duration", 0.1, "--no-plot",
                     "--out", out],
@@ -237,8 +313,8 @@ def test_a_refused_run_leaves_no_file_of_the_run_before(system_ssp, tmp_path):
                        "--set", "controller.strategy=2.5")
     _, err = refused.communicate(timeout=300)
     assert refused.returncode == 2, err
-    assert sorted(p.name for p in out.iterdir()) == [".mr-cosim.lock", "notes.txt",
-                                                    "summary.json"]
+    # the lock file goes with the command that held it
+    assert sorted(p.name for p in out.iterdir()) == ["notes.txt", "summary.json"]
     assert json.loads((out / "summary.json").read_text())["status"] == "refused"
     plot = mr_cosim("plot", out, "--out", tmp_path / "p.png")
     _, err = plot.communicate(timeout=300)
