@@ -69,9 +69,16 @@ def test_mr_cosim_docs_says_which_block_is_stale_and_what_to_run(tmp_path):
 def test_the_evidence_and_convergence_tables_are_what_compare_gives_now(fmu_dir, system_ssp):
     """The two long studies of docs/results.md at their documented size (about 50 s), and
     the claims the page makes about them."""
-    sources = Sources(ROOT, fmus=system_ssp.parent)
+    lines = []
+    sources = Sources(ROOT, fmus=system_ssp.parent, log=lines.append)
     stale = stale_blocks(ROOT, names=["compare-evidence", "convergence"], sources=sources)
     assert not stale, _stale_report(stale)
+    # mr-cosim docs says each stage as it starts and ends (before: nothing for minutes)
+    assert [line.split(" done in ")[0] for line in lines] == [
+        "docs: mr-cosim compare --evidence (one change at a time, 3 seeds each) ...",
+        "docs: evidence",
+        "docs: mr-cosim compare --convergence --convergence-duration 20 ...",
+        "docs: convergence"], lines
     variants = dict(sources.evidence())
     labels = list(variants)
     shipped, ideal, independent = (variants[labels[i]] for i in range(3))

@@ -65,12 +65,14 @@ def _cmd_compare(args) -> int:
 
     def road(name):
         return getattr(args, name) if name in given else None
+    def log(line):  # a line per stage on stderr: the runs take minutes (the bar: a terminal)
+        print(line, file=sys.stderr, flush=True)
     with OutputFolder(out, command="mr-cosim compare"):  # from the first run to the report
         try:
             result = compare(system_path(args.system), seeds=args.seeds,
                              duration=args.duration, step=args.step,
                              road_class=road("road_class"), speed_kmh=road("speed_kmh"),
-                             road_mode=road("road_mode"), out_dir=out)
+                             road_mode=road("road_mode"), out_dir=out, log=log)
         except KeyboardInterrupt:  # cosim.cli.main says how it stopped; here what was kept
             kept = len(list((out / CACHE_DIR).glob("*.json")))
             planned = f" of {args.seeds * len(CONTROLLERS)}" if args.seeds else ""
@@ -79,11 +81,15 @@ def _cmd_compare(args) -> int:
             raise
         extra = {}
         if args.evidence:
+            log(f"compare: the evidence, one change at a time ({args.evidence_seeds} "
+                "seeds each)")
             extra["evidence"] = evidence(args.system, seeds=args.evidence_seeds,
                                          duration=args.duration, step=args.step)
         if args.convergence:
+            log(f"compare: the convergence study ({args.convergence_duration:g} s runs)")
             extra["convergence"] = convergence(args.system,
                                                duration=args.convergence_duration)
+        log(f"compare: the report and figures into {out}")
         paths = write_report(result, out, command=command, format=args.format, dpi=args.dpi,
                              **extra)
     if args.json:

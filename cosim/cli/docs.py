@@ -33,7 +33,9 @@ def add_parser(subparsers) -> None:
 
 def _cmd_docs(args) -> int:
     root = Path(args.root).resolve()
-    sources = Sources(root, args.fmus)
+    import sys
+    sources = Sources(root, args.fmus, log=lambda line: print(line, file=sys.stderr,
+                                                              flush=True))
     if args.show:
         if args.show not in BLOCKS:
             raise UsageError(f"unknown block {args.show!r}; the blocks are {', '.join(BLOCKS)}")

@@ -23,13 +23,14 @@ run.
 from __future__ import annotations
 
 import io
+import os
 import sys
 from pathlib import Path
 from typing import Protocol, Sequence
 
 import numpy as np
 
-__all__ = ["Observer", "RunObserver", "CsvRecorder", "MemoryRecorder", "ProgressObserver",
+__all__ = ["Observer", "RunObserver", "CsvRecorder", "MemoryRecorder", "ProgressObserver", "bar_size",
            "EnvelopeObserver", "read_result_csv"]
 
 
@@ -157,6 +158,24 @@ class MemoryRecorder:
         pass
 
 
+def bar_size(stream) -> dict:
+    """tqdm's ``ncols`` and ``nrows`` for a bar on ``stream``: {} (tqdm follows the terminal)
+    unless the terminal reports no size (some CI consoles, a serial line, ``stty cols 0``),
+    where tqdm would draw a bar of 0 columns and hide it below row 0, that is nothing:
+    then 80 columns and 24 rows. The size is the stream's own (``shutil.get_terminal_size``
+    asks stdout and puts its fallback in place of a 0, so a 0 never came through it)."""
+    try:
+        size = os.get_terminal_size(stream.fileno())
+    except (AttributeError, ValueError, OSError):
+        size = os.terminal_size((0, 0))
+    out = {}
+    if size.columns <= 0:
+        out["ncols"] = 80
+    if size.lines <= 0:
+        out["nrows"] = 24
+    return out
+
+
 class ProgressObserver:
     """A progress bar over communication points; quiet when stderr is not a terminal."""
 
@@ -165,14 +184,9 @@ class ProgressObserver:
             enabled = sys.stderr.isatty()
         self._bar = None
         if enabled:
-            import shutil
-
             from tqdm import tqdm
-            # a terminal that reports no width (some CI consoles, a serial line) would get
-            # a bar of zero columns, that is nothing: draw 80
-            columns = shutil.get_terminal_size((80, 24)).columns
             self._bar = tqdm(total=n_steps, desc=description, unit="step", leave=False,
-                             mininterval=0.2, ncols=None if columns > 0 else 80)
+                             mininterval=0.2, file=sys.stderr, **bar_size(sys.stderr))
 
     def observe(self, k: int, times: np.ndarray, rows: np.ndarray) -> None:
         if self._bar is not None and k > 0:  # k = 0: the initial point, not a step

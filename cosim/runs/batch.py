@@ -81,8 +81,10 @@ def progress_bar(total: int, initial: int = 0, enabled: Optional[bool] = None,
         from tqdm import tqdm
     except ModuleNotFoundError:  # pragma: no cover - tqdm is a dependency
         return None
+    from cosim.engine.observers import bar_size
+    size = bar_size(sys.stderr)  # a terminal of no size: 80 columns (else: follow it)
     return tqdm(total=total, initial=initial, unit="run", desc=desc, disable=not enabled,
-                dynamic_ncols=True, file=sys.stderr)
+                dynamic_ncols=not size, file=sys.stderr, **size)
 
 
 class Batch:

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import contextlib
 from dataclasses import dataclass, field
-from typing import Optional
+from typing import Callable, Optional
 
 import numpy as np
 
@@ -159,7 +159,8 @@ def compare(system, seeds=None, duration: float = 20.0, step: float = 0.001,
             road_class: Optional[str] = None, speed_kmh: Optional[float] = None,
             road_mode: Optional[str] = None,
             parameters=None, algorithm: str = "gauss-seidel", progress=None,
-            controllers=CONTROLLERS, out_dir=None) -> CompareResult:
+            controllers=CONTROLLERS, out_dir=None,
+            log: Optional[Callable[[str], None]] = None) -> CompareResult:
     """Run the controllers on ``seeds`` roads (an int: seeds 1..N; or a sequence of seeds;
     None: 5, or 1 on a system with its road inside).
 
@@ -171,7 +172,8 @@ def compare(system, seeds=None, duration: float = 20.0, step: float = 0.001,
     ``out_dir/cache`` as it finishes, so that an interrupt keeps the runs done.
     ``road_class``, ``speed_kmh``, ``road_mode``: the generated roads' (None: D, 40 km/h,
     delayed); a system with its road inside (a RoadPlayback FMU) takes none of them and
-    one seed (every seed is the same road)."""
+    one seed (every seed is the same road). ``log(line)``: a line as each stage starts (the
+    runs, the spectra), for a terminal where no bar is drawn."""
 
     from cosim.runs.batch import Batch, Job
     from cosim.car.metrics import band_rms_from_psd, welch_psd
@@ -222,8 +224,13 @@ def compare(system, seeds=None, duration: float = 20.0, step: float = 0.001,
         if out_dir is not None:
             stack.enter_context(OutputFolder(out_dir, command="mr-cosim compare"))
             cache = Cache(out_dir)
+        if log is not None:
+            log(f"compare: {len(jobs)} runs ({', '.join(controllers)} on {len(seed_list)} "
+                f"road{'s' if len(seed_list) > 1 else ''} of {duration:g} s) in this process")
         with Batch(system, in_process=True, errors="raise", cache=cache) as batch:
             records = batch.run(jobs, on_record=reduce, progress=progress, desc="compare")
+    if log is not None:
+        log("compare: the metrics and spectra of the runs")
     runs = {c: [] for c in controllers}
     band = {c: [] for c in controllers}
     psd_sum = {c: {s: None for s in PSD_SIGNALS} for c in controllers}

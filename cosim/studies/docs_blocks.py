@@ -23,6 +23,7 @@ import re
 import subprocess
 import sys
 import tempfile
+import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Optional
@@ -91,18 +92,36 @@ class Block:
     runs: bool = False
 
 
+#: What each source that runs the FMUs runs: the line `Sources` logs as it starts
+STAGES = {
+    "compare": "mr-cosim compare --seeds 5 (15 runs of 20 s)",
+    "evidence": "mr-cosim compare --evidence (one change at a time, 3 seeds each)",
+    "convergence": "mr-cosim compare --convergence --convergence-duration 20",
+    "twins": "mr-cosim twins --seeds 5 (the Python FMUs against their native twins)",
+    "libcosim": "docs/libcosim_example.py in libcosim",
+}
+
+
 class Sources:
     """What the blocks are made from, each computed once: the FMUs in ``fmus`` (what ``mr-cosim
-    build`` wrote) and the runs of the commands the blocks name."""
+    build`` wrote) and the runs of the commands the blocks name. ``log(line)``: a line as each
+    source that runs the FMUs starts (`STAGES`) and when it is done, with its time."""
 
-    def __init__(self, root, fmus=None):
+    def __init__(self, root, fmus=None, log: Optional[Callable[[str], None]] = None):
         self.root = Path(root)
         self.fmus = Path(fmus) if fmus is not None else self.root / "fmus"
+        self.log = log
         self._done = {}
 
     def _once(self, key, compute):
         if key not in self._done:
+            stage = STAGES.get(key) if self.log is not None else None
+            if stage:
+                self.log(f"docs: {stage} ...")
+            started = time.perf_counter()
             self._done[key] = compute()
+            if stage:
+                self.log(f"docs: {key} done in {time.perf_counter() - started:.0f} s")
         return self._done[key]
 
     def _file(self, relative: str) -> Path:
