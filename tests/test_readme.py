@@ -114,6 +114,19 @@ def test_modes_json_prints_the_frequencies_ascending():
     assert len(data["frequencies_hz"]) == len(data["modes"]) == 7
     assert data["frequencies_hz"] == sorted(data["frequencies_hz"])
     assert data["modes"][:3] == ["heave", "pitch", "roll"]
+    # the mode shapes the text shows (before: dropped), each an eigenvector of the undamped
+    # system: K phi = omega^2 M phi, checked on the model's own M and K
+    import numpy as np
+    from vehicle_fmu.physics import VehicleParams, system_matrices
+    assert data["dofs"] == ["z_g", "theta", "phi", "z_us_FL", "z_us_FR", "z_us_RL",
+                            "z_us_RR"]
+    assert data["dof_units"] == ["m", "rad", "rad", "m", "m", "m", "m"]
+    M, _C, K, _B = system_matrices(VehicleParams())[:4]
+    for f, shape in zip(data["frequencies_hz"], data["shapes"]):
+        phi = np.array(shape)
+        assert max(abs(phi)) == pytest.approx(1.0)
+        assert K @ phi == pytest.approx((2 * np.pi * f) ** 2 * (M @ phi), rel=1e-6,
+                                        abs=1e-6 * np.abs(K @ phi).max())
 
 
 @pytest.mark.slow
