@@ -11,7 +11,7 @@ from pathlib import Path
 from typing import Dict, List, Optional, Tuple
 
 from cosim.engine.names import did_you_mean
-from cosim.engine.ssp import FMU_TYPE, NAMESPACES
+from cosim.engine.ssp import FMU_TYPE, NAMESPACES, SSD_FILE_NAME
 from cosim.validation.catalogue import SSP_CHECKS
 from cosim.validation.model import Model, Var, as_float, local_name, read_fmu_model, unit_of
 from cosim.validation.records import Checks, listing
@@ -26,9 +26,12 @@ def ssp_checks(path: Path, root: Path, single: Optional[Path], archive: bool,
     returns the FMU files it references with their users. ``fmu_models`` caches the model
     description of each FMU file, read once (`read_fmu_model`)."""
     docs = _ssd_schema(root, single, out)
+    if single is None:  # the system mr-cosim run reads; the archive's other SSDs: the schema
+        docs = [d for d in docs if d.file.name == SSD_FILE_NAME]
     bindings, ssv_roots = _ssv_schema(docs, root, single, out)
     if not docs:
-        out.skip(SSP_CHECKS[3:-1], "no SSD is valid")
+        out.skip(SSP_CHECKS[3:-1], "no SSD is valid" if single is not None else
+                 f"{SSD_FILE_NAME} is not valid")
         return {}
     components, fmus = _components(docs, archive, out, fmu_models)
     conversions: List[str] = []  # the unit conversions that the checks below find
@@ -52,11 +55,19 @@ def _ssd_schema(root: Path, single: Optional[Path], out: Checks) -> List[SspDoc]
             continue
         r = tree.getroot()
         docs.append(SspDoc(label, f, r, ssp_units(r.find("ssd:Units", NAMESPACES))))
+    others = [d.label for d in docs if single is None and d.file.name != SSD_FILE_NAME]
+    # the SSP's other systems (variants for other masters, such as FlatRoad.ssd for
+    # libcosim) are checked against the schema only: the checks below are of the system
+    # mr-cosim run reads, SSP 1.0's SystemStructure.ssd
+    also = (f"; the checks below are of {SSD_FILE_NAME}, the system mr-cosim run reads; "
+            f"the SSP also holds {', '.join(others)}, checked against the schema only "
+            "(validate one as a bare .ssd in the unpacked SSP)") if others else ""
     if problems:
-        out.add("SSD schema", "fail", listing(problems), time.perf_counter() - t)
+        out.add("SSD schema", "fail", listing(problems) + also.replace("; ", "\n", 1),
+                time.perf_counter() - t)
     else:
         out.add("SSD schema", "pass", f"{', '.join(d.label for d in docs)}: valid against "
-                "SystemStructureDescription.xsd", time.perf_counter() - t)
+                f"SystemStructureDescription.xsd{also}", time.perf_counter() - t)
     return docs
 
 
@@ -163,8 +174,9 @@ def _components(docs: List[SspDoc], archive: bool, out: Checks, fmu_models):
                                                   comp.get("implementation", "any"), comp)))
     n = len(components)
     other = [c for _, c in components if c.mime != FMU_TYPE]
+    of = f"{', '.join(d.label for d in docs)}: " if docs else ""
     out.add("components", "fail" if problems else "pass", listing(problems) if problems else
-            f"{n} component{'s' if n != 1 else ''}, {len(fmus)} distinct FMU"
+            f"{of}{n} component{'s' if n != 1 else ''}, {len(fmus)} distinct FMU"
             f"{'s' if len(fmus) != 1 else ''}" + (f"; {len(other)} of other types not checked"
                                                   if other else ""),
             time.perf_counter() - t)

@@ -73,6 +73,17 @@ def test_a_sweep_configuration_is_checked_by_name(system_ssp, tmp_path, text, pa
                 "--out", tmp_path / "o"), str(config) if "TOML" in parts[0] else "", *parts)
 
 
+def test_a_sweep_value_outside_its_range_is_refused_before_any_run(system_ssp, tmp_path):
+    """docs/results.md said such a run "is recorded with its error and the sweep goes on";
+    the sweep refuses it up front (the range is the FMU's declared one: alpha in [0, 1])."""
+    out = tmp_path / "o"
+    _usage(_cli("sweep", "--system", system_ssp, "--set", "alpha=1.5", "--seeds", "1",
+                "--duration", "0.1", "--no-progress", "--out", out),
+           "the sweep does not fit the system",
+           "controller.alpha: must be a finite number in [0.0, 1.0] (Real) but was 1.5")
+    assert not out.exists() or list(out.iterdir()) == []  # nothing run, nothing cached
+
+
 def test_sweep_sample_seed_below_zero_is_named(system_ssp, tmp_path):
     _usage(_cli("sweep", "--system", system_ssp, "--dry-run", "--sample", "2", "--alpha",
                 "0:1", "--sample-seed", "-1", "--out", tmp_path / "o"),

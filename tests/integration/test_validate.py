@@ -257,6 +257,26 @@ def test_our_pythonfmu_fmus_pass_with_only_the_warning_pythonfmu_causes(our_run,
     assert list(tmpdir.iterdir()) == []  # every extracted FMU and the unpacked SSP removed
 
 
+def test_an_ssp_is_reported_as_the_system_mr_cosim_run_reads(our_run, system_ssp):
+    """Before: 12 components and 4 unconnected inputs, FlatRoad.ssd's (the libcosim variant
+    inside FullVehicle.ssp) counted with SystemStructure.ssd's."""
+    from cosim.engine.ssp import open_system
+    _, report, _ = our_run
+    checks = _checks(report["files"][0])
+    with open_system(system_ssp, check=False) as system:  # what mr-cosim run reads
+        n_components, n_connections = len(system.components), len(system.connections)
+    assert checks["components"]["message"].startswith(
+        f"SystemStructure.ssd: {n_components} components, 3 distinct FMUs")
+    assert checks["connections"]["message"].startswith(f"{n_connections} connections")
+    assert checks["unconnected inputs"]["message"] == "every FMU input is connected or bound"
+    # the other SSD is named, and said to be checked against the schema only
+    assert "the system mr-cosim run reads; the SSP also holds FlatRoad.ssd, checked " \
+        "against the schema only" in checks["SSD schema"]["message"]
+    with zipfile.ZipFile(system_ssp) as z:
+        assert sorted(n for n in z.namelist() if n.endswith(".ssd")) == [
+            "FlatRoad.ssd", "SystemStructure.ssd"]
+
+
 def test_strict_fails_our_pythonfmu_fmus_on_that_warning_as_the_readme_shows(fmu_dir,
                                                                             tmp_path):
     junit = tmp_path / "validate.xml"
