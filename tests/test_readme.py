@@ -52,6 +52,27 @@ def test_main_job_commands_of_the_readme_run(tmp_path):
                                          .read_text(encoding="utf-8"))
 
 
+#: mr-cosim with dask hidden (``import dask`` fails, as where the [dask] extra is not
+#: installed): what ``python -m pip install .`` alone gives
+_WITHOUT_DASK = ("import sys; sys.modules['dask'] = sys.modules['distributed'] = None; "
+                 "from cosim.cli.main import main; sys.exit(main(sys.argv[1:]))")
+
+
+@pytest.mark.subprocess
+def test_the_main_job_needs_no_extra(system_ssp, tmp_path):
+    """``pip install .`` installs what the main job's commands use: modes and compare (on a
+    short road) run without dask, which is the extra [dask] of the sweeps; build needs no
+    more than what builds the ``system_ssp`` fixture."""
+    main = _code_blocks()[0].strip()
+    assert main.startswith("python -m pip install . && ")  # no extra named
+    for args in (["modes"], ["compare", "--system", str(system_ssp), "--seeds", "1",
+                             "--duration", "0.05", "--out", str(tmp_path / "compare")]):
+        proc = subprocess.run([sys.executable, "-c", _WITHOUT_DASK, *args], cwd=tmp_path,
+                              capture_output=True, text=True, timeout=300)
+        assert proc.returncode == 0, f"{args}\n{proc.stdout}\n{proc.stderr}"
+    assert (tmp_path / "compare" / "compare.json").is_file()
+
+
 def _block(name: str) -> str:
     from cosim.studies.docs_blocks import find_blocks
     return next(text for _, n, text in find_blocks(ROOT) if n == name).strip()
@@ -93,6 +114,19 @@ def test_modes_json_prints_the_frequencies_ascending():
     assert len(data["frequencies_hz"]) == len(data["modes"]) == 7
     assert data["frequencies_hz"] == sorted(data["frequencies_hz"])
     assert data["modes"][:3] == ["heave", "pitch", "roll"]
+    # the mode shapes the text shows (before: dropped), each an eigenvector of the undamped
+    # system: K phi = omega^2 M phi, checked on the model's own M and K
+    import numpy as np
+    from vehicle_fmu.physics import VehicleParams, system_matrices
+    assert data["dofs"] == ["z_g", "theta", "phi", "z_us_FL", "z_us_FR", "z_us_RL",
+                            "z_us_RR"]
+    assert data["dof_units"] == ["m", "rad", "rad", "m", "m", "m", "m"]
+    M, _C, K, _B = system_matrices(VehicleParams())[:4]
+    for f, shape in zip(data["frequencies_hz"], data["shapes"]):
+        phi = np.array(shape)
+        assert max(abs(phi)) == pytest.approx(1.0)
+        assert K @ phi == pytest.approx((2 * np.pi * f) ** 2 * (M @ phi), rel=1e-6,
+                                        abs=1e-6 * np.abs(K @ phi).max())
 
 
 @pytest.mark.slow
