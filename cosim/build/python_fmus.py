@@ -288,9 +288,10 @@ def default_road():
 
 def road_table_bytes(road) -> bytes:
     """``road`` (a ``cosim.car.road.RoadProfile``) as the ``road.csv`` RoadPlayback reads:
-    ``RoadProfile.to_csv``'s format, values written with ``repr`` (round-trip exact)."""
+    ``RoadProfile.to_csv``'s format with the provenance in ``#`` comment lines (the FMU's
+    description quotes them), values written with ``repr`` (round-trip exact)."""
     with temporary_directory("road") as tmp:
-        return road.to_csv(Path(tmp) / ROAD_TABLE).read_bytes()
+        return road.to_csv(Path(tmp) / ROAD_TABLE, comments=True).read_bytes()
 
 
 def build_road_fmu(out_dir: Path, road=None, force: bool = False) -> tuple:

@@ -13,7 +13,8 @@ paper's i = 1, 2, 3, 4).  Two sources are supported:
 * a measured profile read from a CSV file: `cosim.car.road_csv.read_road_csv`.
 
 Both give a `RoadProfile`, which interpolates linearly in time (`RoadProfile.sample`) and
-writes itself to CSV (`RoadProfile.to_csv`).
+writes itself to CSV (`RoadProfile.to_csv`: FMI cross-check CSV, its provenance in a
+side file).
 
 Left and right.  `generate_road` has three modes (details there): "delayed" (the default),
 two independent tracks left and right, the rear wheels on the front tracks delayed by
@@ -39,6 +40,7 @@ the spectra they obey are in `cosim.car.road_spectra`. numpy only.
 
 from __future__ import annotations
 
+import json
 import math
 import numbers
 import os
@@ -62,6 +64,7 @@ __all__ = [
     "RoadProfile",
     "RoadSpec",
     "generate_road",
+    "sidecar_path",
 ]
 
 # Corner order of every 4-vector and of the columns of `RoadProfile.tracks`, and the CSV
@@ -639,33 +642,54 @@ class RoadProfile:
         out = self.tracks[i] * (1.0 - w) + self.tracks[i + 1] * w
         return out.reshape(t_arr.shape + (4,))
 
-    def to_csv(self, path: PathLike) -> Path:
+    def metadata(self) -> dict:
+        """Where the profile comes from: ``road_class``, ``speed [m/s]``, ``seed``, ``mode``,
+        ``source`` (what `to_csv` writes beside the table and `read_road_csv` reads back)."""
+        return {"road_class": self.road_class, "speed [m/s]": self.speed, "seed": self.seed,
+                "mode": self.mode, "source": self.source}
+
+    def to_csv(self, path: PathLike, comments: bool = False) -> Path:
         """Write the profile to CSV and return the path.
 
-        Format: ``#`` comment lines with the metadata (``# key: value``), then the header
-        ``time,road_FL,road_FR,road_RL,road_RR`` and one row per sample, values written with
-        ``repr`` (round-trip exact).  `read_road_csv` reads it back.
+        Format: the FMI cross-check CSV that fmpy reads (``fmpy simulate ... --input-file``,
+        ``fmpy.util.read_csv``): the header ``time,road_FL,road_FR,road_RL,road_RR`` on the
+        first line and one row per sample, values written with ``repr`` (round-trip exact).
+        The provenance (`metadata`) goes into the side file ``<path>.json`` (`sidecar_path`),
+        since a cross-check CSV has no place for comments.  `read_road_csv` reads both back.
 
         Parameters
         ----------
         path : str or os.PathLike
-            Output file (overwritten).
+            Output file (overwritten; its side file too).
+        comments : bool
+            Instead of the side file, ``# key: value`` comment lines above the header (the
+            older format, and the ``road.csv`` inside RoadPlayback.fmu, whose readers read
+            them; fmpy does not read such a file).
 
         Returns
         -------
         pathlib.Path
         """
         path = Path(path)
-        lines = [
-            "# cosim.car.road RoadProfile",
-            f"# road_class: {self.road_class}",
-            f"# speed [m/s]: {self.speed!r}",
-            f"# seed: {self.seed}",
-            f"# mode: {self.mode}",
-            f"# source: {self.source}",
-            ",".join(("time",) + TRACK_COLUMNS),
-        ]
+        meta = self.metadata()
+        lines = [",".join(("time",) + TRACK_COLUMNS)]
+        if comments:
+            lines[:0] = ["# cosim.car.road RoadProfile", f"# road_class: {self.road_class}",
+                         f"# speed [m/s]: {self.speed!r}", f"# seed: {self.seed}",
+                         f"# mode: {self.mode}", f"# source: {self.source}"]
         data = np.column_stack((self.time, self.tracks)).tolist()
         lines.extend(",".join(map(repr, row)) for row in data)
         path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+        side = sidecar_path(path)
+        if comments:
+            side.unlink(missing_ok=True)
+        else:
+            side.write_text(json.dumps({"written_by": "cosim.car.road RoadProfile", **meta},
+                                       indent=2) + "\n", encoding="utf-8")
         return path
+
+
+def sidecar_path(path: PathLike) -> Path:
+    """The side file of a road CSV written by `RoadProfile.to_csv`: ``<path>.json``."""
+    path = Path(path)
+    return path.with_name(path.name + ".json")

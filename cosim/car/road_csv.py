@@ -56,10 +56,13 @@ def read_road_csv(
       wheelbase / v (first value held before the delay, as in `generate_road`); `speed_kmh`
       required.
 
-    Comment lines ``# road_class: ...``, ``# speed [m/s]: ...``, ``# seed: ...``,
-    ``# mode: ...``, ``# source: ...`` (written by `RoadProfile.to_csv`) fill the metadata,
-    so ``read_road_csv(profile.to_csv(p))`` gives the same profile; an explicit `speed_kmh`
-    takes precedence over the ``speed`` comment.  Measured tracks are used as they are: no
+    The metadata ``road_class``, ``speed [m/s]``, ``seed``, ``mode``, ``source`` come from
+    the side file ``<path>.json`` that `RoadProfile.to_csv` writes beside the table (FMI
+    cross-check CSV, which fmpy reads too), or from comment lines ``# road_class: ...``,
+    ``# speed [m/s]: ...`` ... above the header (the files written before, and
+    ``to_csv(comments=True)``); comments win over the side file.  So
+    ``read_road_csv(profile.to_csv(p))`` gives the same profile; an explicit `speed_kmh`
+    takes precedence over the metadata speed.  Measured tracks are used as they are: no
     q(0) = 0 is imposed.
 
     Parameters
@@ -97,11 +100,12 @@ def read_road_csv(
     if until is not None:
         until = positive("until", until, "s")
     meta, header, header_line = _read_head(path, name)
+    meta = {**_read_sidecar(path), **meta}
     if meta.get("speed [m/s]") is not None:
         try:
             positive("speed [m/s]", meta["speed [m/s]"], "m/s")
         except UsageError:
-            raise UsageError(f"{name}, line {meta['speed line']}: metadata 'speed [m/s]' must "
+            raise UsageError(f"{name}, {meta['speed line']}: metadata 'speed [m/s]' must "
                              f"be a finite number > 0 m/s (or None) but was "
                              f"{meta['speed [m/s]']!r}") from None
 
@@ -215,6 +219,38 @@ def _open_text(path: Path, name: str):
         raise UsageError(f"road CSV file {name} cannot be read: {exc}") from None
 
 
+_META_KEYS = ("road_class", "speed [m/s]", "seed", "mode", "source")
+
+
+def _read_sidecar(path: Path) -> dict:
+    """The metadata of the side file ``<path>.json`` (`cosim.car.road.sidecar_path`), {} if
+    there is none."""
+    import json
+
+    from cosim.car.road import sidecar_path
+    side = sidecar_path(path)
+    if not side.is_file():
+        return {}
+    try:
+        data = json.loads(side.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError) as exc:
+        raise UsageError(f"road CSV side file {side} cannot be read as JSON: {exc}; remove "
+                         "it or write the road again") from None
+    if not isinstance(data, dict):
+        raise UsageError(f"road CSV side file {side} must hold a JSON object but holds "
+                         f"{type(data).__name__}")
+    meta = {}
+    for key in _META_KEYS:
+        value = data.get(key)
+        if value is None:
+            continue
+        meta[key] = _meta_value(key, str(value) if not isinstance(value, str) else value,
+                                f"{side}, key '{key}'")
+        if key == "speed [m/s]":
+            meta["speed line"] = f"side file {side.name}"
+    return meta
+
+
 def _read_head(path: Path, name: str):
     """The metadata comments and the header line, read up to the header only."""
     meta, header, header_line = {}, None, 0
@@ -228,10 +264,10 @@ def _read_head(path: Path, name: str):
                     if ":" in stripped:
                         key, _, value = stripped[1:].partition(":")
                         key = key.strip()
-                        if key in ("road_class", "speed [m/s]", "seed", "mode", "source"):
+                        if key in _META_KEYS:
                             meta[key] = _meta_value(key, value.strip(), f"{name}, line {lineno}")
                             if key == "speed [m/s]":
-                                meta["speed line"] = lineno
+                                meta["speed line"] = f"line {lineno}"
                     continue
                 header, header_line = [c.strip() for c in next(csv.reader([line]))], lineno
                 break

@@ -17,6 +17,7 @@ read and given.
 """
 from __future__ import annotations
 
+import csv
 import itertools
 import os
 import stat
@@ -144,7 +145,8 @@ def read_numeric_csv(path, what: str, *, header_line: int, header: Sequence[str]
 
 def read_input_csv(path, until: Optional[float] = None) -> dict:
     """The table of a system's inputs (``mr-cosim run --input``): a header ``time,name,...``
-    (names unique, separated by commas, optionally in double quotes), then one row of
+    (names unique, separated by commas, optionally in double quotes, which may then hold
+    commas; read with the `csv` module), then one row of
     numbers per time; ``{"time": array, name: array, ...}`` for
     `TableInputs`. ``until`` [s]: rows after the first one at or past it are
     not read."""
@@ -155,7 +157,7 @@ def read_input_csv(path, until: Optional[float] = None) -> dict:
         try:
             for header_line, line in enumerate(fh, start=1):
                 if line.strip() and not line.lstrip().startswith("#"):
-                    header = [c.strip().strip('"') for c in line.rstrip("\r\n").split(",")]
+                    header = [c.strip() for c in next(csv.reader([line]))]
                     break
         except UnicodeDecodeError as exc:
             raise UsageError(f"{what} {path} is not UTF-8 text: {exc}") from None

@@ -78,7 +78,8 @@ class CsvRecorder:
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._fh = open(self.path, "wb", buffering=0)
         self._good = 0  # bytes of whole rows in the file
-        self._write((",".join(f'"{n}"' for n in ["time"] + self.names) + "\n").encode())
+        self._write((",".join('"' + n.replace('"', '""') + '"'  # RFC 4180 quoting
+                             for n in ["time"] + self.names) + "\n").encode())
 
     def _write(self, data: bytes) -> None:
         view = memoryview(data)
@@ -184,10 +185,12 @@ class ProgressObserver:
 
 
 def read_result_csv(path: Path) -> dict:
-    """A recorder's CSV back as ``{name: array}`` (header names without quotes)."""
+    """A recorder's CSV (or any FMI cross-check CSV) back as ``{name: array}``: the header
+    read with the `csv` module, so a quoted name may hold commas (``"a,b"``)."""
+    import csv
     path = Path(path)
-    with path.open() as fh:
-        header = [h.strip().strip('"') for h in fh.readline().rstrip("\n").split(",")]
+    with path.open(encoding="utf-8-sig", newline="") as fh:
+        header = [h.strip() for h in next(csv.reader(fh), [])]
     data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
     return {name: data[:, j] for j, name in enumerate(header)}
 

@@ -562,3 +562,43 @@ def test_the_native_container_passes_our_compliance_checker_strictly(native_cont
     bad = [(c["name"], c["message"]) for c in entry["checks"]
            if c["status"] == "fail" and c["severity"] in ("error", "warning")]
     assert bad == []
+
+
+def test_our_road_csv_fed_to_fmpy_gives_our_masters_result_on_the_native_car(
+        native_container, native_fmus, tmp_path):
+    """The road CSV that mr-cosim writes (RoadProfile.to_csv) is what fmpy reads as
+    ``--input-file`` (``fmpy.util.read_csv``, the reader behind it): fed to fmpy's
+    simulate_fmu on the native car exported as one FMU, it gives the road we wrote bit for
+    bit, and our master's result on the same road: the container steps Jacobi-style
+    (test_export), so against our master's Jacobi the states are bit for bit, their RMS
+    the same, and the body acceleration RMS within 1.5 % (measured -1.0 % over 4 s: a host
+    reads a_g after the exchange, with the next step's damper forces fed through;
+    test_export holds that relation exactly)."""
+    from fmpy import simulate_fmu
+    from fmpy.util import read_csv
+
+    from cosim.car.experiment import run
+    duration = 4.0
+    road = generate_road("D", 40.0, duration=duration, dt=H, seed=2)
+    signal = read_csv(road.to_csv(tmp_path / "road.csv"))
+    for j, c in enumerate(CORNERS):
+        np.testing.assert_array_equal(signal[f"road_{c}"], road.tracks[:, j])
+    theirs = simulate_fmu(str(native_container), stop_time=duration, step_size=H,
+                          output_interval=H, input=signal,
+                          output=["a_g", "road_FL"] + list(STATES))
+    # fmpy sets the inputs of t_k, steps to t_k+1 and records there: the input it shows at
+    # t_k+1 is the road at t_k, the road of the step
+    np.testing.assert_array_equal(theirs["road_FL"][1:], road.tracks[:-1, 0])
+    ours = run(native_fmus / f"{NATIVE_SYSTEM_NAME}.ssp", scenario="combined", road=road,
+               duration=duration, step=H, algorithm="jacobi", record=sorted(
+                   set(STATES.values()) | {"vehicle.a_g"})).data()
+    for name, mine in STATES.items():
+        np.testing.assert_array_equal(theirs[name], ours[mine], err_msg=name)
+
+    def rms(x):
+        return float(np.sqrt(np.mean(np.square(x))))
+    assert rms(theirs["defl_FL"]) == rms(ours["vehicle.defl_FL"])
+    print(f"\na_g RMS over {duration} s: fmpy on our road CSV {rms(theirs['a_g']):.6f}, "
+          f"our master (Jacobi) {rms(ours['vehicle.a_g']):.6f} m/s^2 "
+          f"({100 * (rms(theirs['a_g']) / rms(ours['vehicle.a_g']) - 1):+.3f} %)")
+    assert rms(theirs["a_g"]) == pytest.approx(rms(ours["vehicle.a_g"]), rel=0.015)

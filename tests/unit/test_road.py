@@ -5,6 +5,7 @@ import math
 
 import numpy as np
 import pytest
+from fmpy.util import read_csv  # imported here: its first import starts a process
 from scipy.signal import coherence, welch
 
 from cosim.car.road import (
@@ -653,3 +654,53 @@ def test_csv_tolerates_comments_blank_lines_and_spaces(tmp_path):
     np.testing.assert_array_equal(p.time, [0.0, 0.5])
     np.testing.assert_array_equal(p.tracks[:, 0], [0.001, 0.003])
     np.testing.assert_array_equal(p.tracks[:, 1], [0.002, 0.004])
+
+
+def test_csv_is_fmi_cross_check_csv_that_fmpy_reads_with_the_provenance_beside_it(tmp_path):
+    """RoadProfile.to_csv writes the header on line 1 and numbers below (what fmpy's
+    cross-check reader, behind ``fmpy simulate --input-file``, requires); the metadata go
+    into road.csv.json, which read_road_csv reads back."""
+    import json
+
+    p = generate_road("C", speed_kmh=50.0, duration=0.5, dt=0.01, seed=4)
+    path = p.to_csv(tmp_path / "road.csv")
+    assert not any(line.startswith("#") for line in path.read_text().splitlines())
+    theirs = read_csv(path)  # fmpy's own reader (the second implementation)
+    assert theirs.dtype.names == ("time", "road_FL", "road_FR", "road_RL", "road_RR")
+    np.testing.assert_array_equal(theirs["time"], p.time)
+    np.testing.assert_array_equal(theirs["road_RR"], p.tracks[:, 3])
+    side = json.loads((tmp_path / "road.csv.json").read_text())
+    assert (side["road_class"], side["seed"], side["mode"]) == ("C", 4, "delayed")
+    assert side["speed [m/s]"] == p.speed
+    q = read_road_csv(path)
+    assert (q.road_class, q.speed, q.seed, q.mode, q.source) == (
+        p.road_class, p.speed, p.seed, p.mode, p.source)
+    (tmp_path / "road.csv.json").unlink()  # without its side file: a measured profile
+    r = read_road_csv(path)
+    np.testing.assert_array_equal(r.tracks, p.tracks)
+    assert (r.road_class, r.speed, r.seed, r.mode) == (None, None, None, "measured")
+
+
+def test_csv_of_the_older_format_with_comment_lines_is_still_read(tmp_path):
+    p = generate_road("B", speed_kmh=30.0, duration=0.5, dt=0.01, seed=2, mode="independent")
+    path = p.to_csv(tmp_path / "old.csv", comments=True)
+    text = path.read_text()
+    assert text.startswith("# cosim.car.road RoadProfile\n# road_class: B\n")
+    assert not (tmp_path / "old.csv.json").exists()
+    q = read_road_csv(path)
+    np.testing.assert_array_equal(q.tracks, p.tracks)
+    assert (q.road_class, q.speed, q.seed, q.mode) == ("B", p.speed, 2, "independent")
+
+
+@pytest.mark.parametrize("side, message", [
+    ("{not json", r"road CSV side file .*r\.csv\.json cannot be read as JSON"),
+    ("[1, 2]", r"road CSV side file .*r\.csv\.json must hold a JSON object but holds list"),
+    ('{"seed": "x"}', r"metadata 'seed' has an unreadable value 'x'"),
+    ('{"speed [m/s]": -3}', r"side file r\.csv\.json: metadata 'speed \[m/s\]' must be a "
+                            r"finite number > 0 m/s \(or None\) but was -3\.0"),
+])
+def test_csv_side_file_errors_name_the_file_and_the_problem(tmp_path, side, message):
+    path = RoadProfile([0.0, 1.0], np.zeros((2, 4))).to_csv(tmp_path / "r.csv")
+    (tmp_path / "r.csv.json").write_text(side)
+    with pytest.raises(ValueError, match=message):
+        read_road_csv(path)
