@@ -288,9 +288,12 @@ def _paper_errata(_sources) -> str:
     return "\n".join(f"- **{where}**: {what}." for where, what in PAPER_ERRATA)
 
 
-def _libcosim_example(sources) -> str:
-    text = (sources.root / "docs" / "libcosim_example.py").read_text(encoding="utf-8")
-    return f"```python\n{text}```"
+def _example(name: str):
+    """The block of a tested example file ``docs/<name>``: its text as it is."""
+    def block(sources) -> str:
+        text = (sources.root / "docs" / name).read_text(encoding="utf-8")
+        return f"```python\n{text}```"
+    return block
 
 
 def _limits(_sources) -> str:
@@ -365,7 +368,9 @@ BLOCKS = {b.name: b for b in (
     Block("observer-response", "cosim.studies.docs_blocks.observer_response(1.2)", _observer_response),
     Block("paper-errata", "cosim.studies.compare.PAPER_ERRATA", _paper_errata),
     Block("limits", "cosim.engine.archive", _limits),
-    Block("libcosim-example", "docs/libcosim_example.py", _libcosim_example),
+    Block("libcosim-example", "docs/libcosim_example.py", _example("libcosim_example.py")),
+    Block("simulate-ssp-example", "docs/simulate_ssp_example.py",
+          _example("simulate_ssp_example.py")),
     Block("inverse-runs", INVERSE_COMMAND,
           lambda src: _inverse_module().runs_markdown(src.inverse_study())),
     Block("inverse-statement", INVERSE_COMMAND,

@@ -36,6 +36,7 @@ pytestmark = pytest.mark.fmu
 
 ROOT = Path(__file__).resolve().parents[2]
 EXAMPLE = ROOT / "docs" / "libcosim_example.py"
+SIMULATE_SSP_EXAMPLE = ROOT / "docs" / "simulate_ssp_example.py"
 CORNERS = ("FL", "FR", "RL", "RR")
 T = 1.0  # [s] of every comparison run
 H = 0.001  # [s] communication step
@@ -358,6 +359,29 @@ def test_the_libcosim_example_of_the_guide_runs_and_gives_our_numbers(road_ssp, 
         assert float(text) == pytest.approx(want, rel=1e-9), name
 
 
+@pytest.mark.subprocess
+def test_the_simulate_ssp_recipe_of_the_guide_gives_our_numbers(road_ssp, ours):
+    """docs/simulate_ssp_example.py (fmpy's simulate_ssp, in a Python without the project)
+    gives our master's Jacobi RMS over t_1..t_N to 2 % (measured over this 1 s: a_g +0.5 %,
+    alpha_theta +0.1 %, alpha_phi -1.0 %; simulate_ssp's dampers start from 0 A, the
+    module docstring); the plain call the recipe replaces is more than 10 % off (+29 % over 2 s)."""
+    from fmpy.ssp.simulation import simulate_ssp
+    proc = subprocess.run([sys.executable, str(SIMULATE_SSP_EXAMPLE), str(road_ssp), str(T)],
+                          capture_output=True, text=True, timeout=300,
+                          cwd=road_ssp.parent, env={**os.environ, "PYTHONPATH": ""})
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    printed = dict(re.findall(r"RMS (vehicle\.\w+) over [\d.]+ s: (\S+)", proc.stdout))
+    assert sorted(printed) == ["vehicle.a_g", "vehicle.alpha_phi", "vehicle.alpha_theta"]
+    want = {name: math.sqrt(np.mean(np.asarray(ours[name][1:N + 1]) ** 2)) for name in printed}
+    print("\nsimulate_ssp recipe vs our master (Jacobi), RMS over 1 s:")
+    for name, text in printed.items():
+        print(f"  {name:22s} {float(text):.6g} {want[name]:.6g} "
+              f"({100 * (float(text) / want[name] - 1):+.2f} %)")
+        assert float(text) == pytest.approx(want[name], rel=0.02), name
+    plain = simulate_ssp(str(road_ssp), stop_time=T, step_size=H)["vehicle.a_g"][:N]
+    assert math.sqrt(np.mean(plain ** 2)) > 1.1 * want["vehicle.a_g"]  # what the recipe fixes
+
+
 def test_the_readme_quotes_the_tested_example():
     readme = (ROOT / "docs" / "interop.md").read_text(encoding="utf-8")
     if "docs/libcosim_example.py" not in readme:
@@ -365,6 +389,8 @@ def test_the_readme_quotes_the_tested_example():
     blocks = re.findall(r"```python\n(.*?)```", readme, flags=re.S)
     assert EXAMPLE.read_text(encoding="utf-8") in blocks, (
         "the README's copy of docs/libcosim_example.py differs from the tested file")
+    assert SIMULATE_SSP_EXAMPLE.read_text(encoding="utf-8") in blocks, (
+        "docs/interop.md's copy of docs/simulate_ssp_example.py differs from the tested file")
 
 
 def test_our_master_runs_the_self_contained_archive_with_the_same_numbers(road_ssp, ours):
