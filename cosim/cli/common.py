@@ -1,5 +1,5 @@
 """What the commands of ``mr-cosim`` share: the default folders, reading ``--system``,
-``--set`` and ``--replace``. One grammar each, for every command that takes them."""
+``--set`` (with the car's sweep names) and ``--replace``. One grammar each, for every command that takes them."""
 from __future__ import annotations
 
 import argparse
@@ -35,13 +35,32 @@ def split_assignment(item: str, option: str = "--set", form: str = "NAME=VALUE",
     return name, value.strip()
 
 
-def parse_set(items) -> dict:
-    """``--set component.variable=value`` as ``{name: Text(value)}``: the value is read as
-    the variable's type when the run checks it (cosim.engine.params)."""
+def parse_set(items, is_car: bool = False, system=None) -> dict:
+    """``--set`` as ``{component.variable: Text(value)}``, each value read as the variable's
+    type when the run checks it (cosim.engine.params); on the car its sweep names too
+    (`cosim.car.constants.SWEEP_ALIASES`: alpha, strategy, i_max; damper.X for the four
+    dampers), expanded as a sweep expands them (`cosim.runs.spec.fmu_parameters`)."""
+    from cosim.car.constants import SWEEP_ALIASES
     from cosim.engine.params import Text
-    return {name: Text(value) for name, value in
-            (split_assignment(i, form="component.variable=value", dotted=True)
-             for i in items or ())}
+    from cosim.runs.spec import fmu_parameters
+    names = ", ".join(SWEEP_ALIASES) + ", damper.<variable>"
+    out = {}
+    for item in items or ():
+        name, value = split_assignment(item, form="component.variable=value or, on the car, "
+                                                  f"one of {names}=value")
+        car_name = name in SWEEP_ALIASES or name.startswith("damper.")
+        if car_name and is_car:
+            out.update(fmu_parameters({name: Text(value)}))
+        elif name in SWEEP_ALIASES:
+            raise UsageError(f"--set {item}: {name!r} is a name of the car's ({names}), and "
+                             f"{system} is not the car; name the variable as "
+                             "component.variable")
+        elif "." not in name:
+            raise UsageError(f"--set expects component.variable=value or, on the car, one "
+                             f"of {names}=value but was {item!r}")
+        else:
+            out[name] = Text(value)
+    return out
 
 
 def parse_replace(items) -> dict:

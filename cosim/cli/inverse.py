@@ -21,6 +21,9 @@ def add_parser(sub) -> None:
     p.add_argument("--system", help="SSP file (default: the study's, "
                                     "fmus/FullVehicleNative.ssp)")
     p.add_argument("--workers", type=int, help="local cluster size (default: one per core)")
+    p.add_argument("--scheduler", metavar="ADDRESS",
+                   help="run on an existing dask scheduler instead of a local cluster, e.g. "
+                        "tcp://scheduler-host:8786 (as mr-cosim sweep --scheduler)")
     p.add_argument("--copy-json", metavar="PATH",
                    help="also write the study's JSON here (docs/inverse_study.json)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -36,8 +39,13 @@ def _cmd_inverse(args) -> int:
     from cosim.studies.inverse_report import dumps, statement_markdown, write_report
 
     from cosim.figures.style import check_dpi, check_format
-    from cosim.runs.cluster import check_workers
+    from cosim.runs.cluster import check_scheduler, check_workers
     check_workers(args.workers)
+    check_scheduler(args.scheduler)
+    if args.scheduler and args.workers:
+        from cosim.errors import UsageError
+        raise UsageError(f"--workers {args.workers} sizes a local cluster, which --scheduler "
+                         f"{args.scheduler} replaces; give one of them")
     fmt, dpi = check_format(args.format), check_dpi(args.dpi)
     cfg = load_study(args.config)
     command = " ".join(["mr-cosim"] + [shlex.quote(a) for a in sys.argv[1:]]) \
@@ -47,7 +55,7 @@ def _cmd_inverse(args) -> int:
     with OutputFolder(args.out, command="mr-cosim inverse"):  # one command at a time
         doc = run_study(cfg, args.out, workers=args.workers,
                         progress=False if args.no_progress else None, system=args.system,
-                        log=lambda m: print(m, file=sys.stderr))
+                        log=lambda m: print(m, file=sys.stderr), scheduler=args.scheduler)
         paths = write_report(doc, args.out, command=command, format=fmt, dpi=dpi)
     if args.copy_json:
         Path(args.copy_json).write_text(dumps(doc))

@@ -97,7 +97,7 @@ def simulate(system, *, duration: float, step: float, scenario: Optional[str] = 
              algorithm: str = "gauss-seidel", extrapolation: Optional[str] = None,
              progress: Optional[bool] = None, t0: float = 0.0,
              replace: Optional[dict] = None, timed: bool = False,
-             core: str = "auto") -> RunResult:
+             core: str = "auto", fmi_log: bool = False) -> RunResult:
     """Run any FMI 2.0 co-simulation system and return its recorded result.
 
     ``system``: an ``.ssp``, a folder with ``SystemStructure.ssd`` or an ``.ssd``;
@@ -114,7 +114,7 @@ def simulate(system, *, duration: float, step: float, scenario: Optional[str] = 
     def work():
         with Execution(system, duration=duration, step=step, t0=t0, algorithm=algorithm,
                        extrapolation=extrapolation, output_interval=output_interval,
-                       core=core, replace=replace) as ex:
+                       core=core, replace=replace, fmi_log=fmi_log) as ex:
             return ex.run(scenario=scenario, parameters=parameters, inputs=inputs,
                           record=record, order=order, observers=observers, out_dir=out_dir,
                           progress=progress, timed=timed)
@@ -144,6 +144,10 @@ class Execution:
     core : "auto", "c" or "python"
         The stepping loop: in C (``_mrsc_stepcore``), in Python, or in C where it is
         installed. Both give the same numbers bit for bit.
+    fmi_log : bool
+        Log every FMI call (arguments and status) and the FMUs' own debug messages, all
+        their log categories on, at DEBUG on the ``cosim`` logger
+        (`cosim.engine.fmu.LoggedCalls`); the loop is then the Python one.
     replace : dict, optional
         ``{"component": "Other.fmu"}``: another FMU in place of a component. Its interface
         must fit every connection of that component (each missing or mismatched variable
@@ -158,7 +162,7 @@ class Execution:
     def __init__(self, system, *, duration: float, step: float, t0: float = 0.0,
                  algorithm: str = "gauss-seidel", extrapolation: Optional[str] = None,
                  output_interval: Optional[float] = None, core: str = "auto",
-                 replace: Optional[dict] = None):
+                 replace: Optional[dict] = None, fmi_log: bool = False):
         self._called = _time.perf_counter()
         self.step = positive("step", step, "s")
         self.duration = positive("duration", duration, "s")
@@ -174,6 +178,12 @@ class Execution:
             raise UsageError("extrapolation 'midpoint' is for gauss-seidel; jacobi holds the "
                              "values of t_k (libcosim's algorithm)")
         check_core(core)
+        if fmi_log and core == "c":
+            raise UsageError("core 'c' (--core c) makes the FMI calls in C, which the FMI call "
+                             "log (--fmi-log) cannot see; give --core python or auto")
+        if fmi_log:
+            core = "python"
+        self.fmi_log = bool(fmi_log)
         t0 = finite("t0", t0, "s")
         for t in (t0, t0 + self.duration):  # the time must advance at every step
             if t + self.step == t:
@@ -556,7 +566,7 @@ class Execution:
                 unzipped[fmu] = extract(fmu, work / f"fmu{len(unzipped)}", label,
                                         kind="FMU")
             slave = FmuSlave(name, fmu, work, mds[name], timed=timed,
-                             unzip_dir=unzipped[fmu])
+                             unzip_dir=unzipped[fmu], fmi_log=self.fmi_log)
             stack.callback(slave.close)
             slaves[name] = slave
         string_values = [b""] * len(bound.strings)

@@ -184,6 +184,48 @@ def instantiate(fmu, callbacks, python_fmu: bool = False, logging_on: bool = Tru
 
 # ----------------------------------------------------------------------------- the slave
 
+def _shown(arg) -> str:
+    """One argument of an FMI call as the call log shows it: a number, a string, the
+    values of an array (the first 8), a pointer as ``<ptr>``."""
+    if isinstance(arg, ctypes.Array):
+        values = [_shown(v) for v in arg[:8]]
+        return "[" + ", ".join(values) + (", ..." if len(arg) > 8 else "") + "]"
+    if isinstance(arg, (bytes, str)):
+        return repr(arg if isinstance(arg, str) else arg.decode(errors="replace"))
+    if isinstance(arg, (int, float)):
+        return repr(arg)
+    value = getattr(arg, "value", None)
+    return repr(value) if isinstance(value, (int, float, bytes)) else "<ptr>"
+
+
+class LoggedCalls:
+    """A binary's ``fmi2*`` functions that log every call, its arguments (the instance
+    pointer left out) and its status on the ``cosim`` logger at DEBUG, as
+    ``vehicle: fmi2DoStep(0.0, 0.001, 1) -> fmi2OK``; any other attribute is the binary's
+    own (``mr-cosim run --fmi-log``)."""
+
+    def __init__(self, dll, instance: str):
+        self._dll, self._instance = dll, instance
+
+    def __getattr__(self, name):
+        function = getattr(self._dll, name)
+        if not name.startswith("fmi2"):
+            return function
+        instance = self._instance
+
+        def call(*args):
+            status = function(*args)
+            if log.isEnabledFor(logging.DEBUG):
+                shown = ", ".join(_shown(a) for a in args[1:])
+                log.debug("%s: %s(%s) -> %s", instance, name, shown,
+                          STATUS_NAMES[status] if isinstance(status, int)
+                          and 0 <= status < len(STATUS_NAMES) else status)
+            return status
+        call.__name__ = name
+        self.__dict__[name] = call  # made once per function
+        return call
+
+
 #: The groups of FMI 2.0 types a slave sets and gets with one call each, in
 #: `cosim.engine.connections.TYPE_RANK` order (an Enumeration is set as an Integer)
 _GROUPS = (("Real", ("Real",)), ("Integer", ("Integer", "Enumeration")),
@@ -201,10 +243,13 @@ class FmuSlave:
     """
 
     def __init__(self, name: str, fmu_path: Path, work_dir: Path, model_description=None,
-                 timed: bool = False, unzip_dir: Path | None = None):
+                 timed: bool = False, unzip_dir: Path | None = None, fmi_log: bool = False):
         """``unzip_dir``: the FMU already extracted there (instances of one FMU share it,
         and the one loaded binary); it is the caller's to remove. Otherwise the FMU is
-        extracted into ``work_dir / name``, removed by :meth:`close`."""
+        extracted into ``work_dir / name``, removed by :meth:`close`. ``fmi_log``: every
+        FMI call logged (`LoggedCalls`) and the FMU's debug logging on for all its log
+        categories (fmi2SetDebugLogging), its messages on the ``cosim`` logger; the C loop
+        cannot make such calls (:meth:`fmi_functions` refuses)."""
         from fmpy import read_model_description
         from fmpy.fmi2 import FMU2Slave
 
@@ -226,7 +271,9 @@ class FmuSlave:
         try:
             self._fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=str(self.unzip),
                                   modelIdentifier=self.md.coSimulation.modelIdentifier,
-                                  instanceName=name)
+                                  instanceName=name, fmiCallLogger=(
+                                      lambda text, instance=name: log.debug("%s: %s", instance, text))
+                                  if fmi_log else None)
         except Exception as exc:  # fmpy: "Failed to load shared library ...", OSError
             if self._own_unzip:
                 shutil.rmtree(self.unzip, ignore_errors=True)
@@ -240,7 +287,8 @@ class FmuSlave:
         #: it held (ctypes.PyDLL) rather than release it (ctypes.CDLL) only to have it
         #: taken back; any other FMU is called with the GIL released, as fmpy does
         self.python_fmu = (self.md.generationTool or "").startswith("PythonFMU")
-        self._dll = self._fmu.dll
+        self.fmi_log = fmi_log
+        self._dll = LoggedCalls(self._fmu.dll, name) if fmi_log else self._fmu.dll
 
         def make_instance():
             instantiate(self._fmu, self._callbacks.struct, self.python_fmu)
@@ -258,16 +306,22 @@ class FmuSlave:
             raise CosimError(name, "fmi2Instantiate", 3, self.time, said or str(exc)) from None
         self._state = "instantiated"
         self._c = self._fmu.component
+        if fmi_log:  # nCategories = 0: every category the FMU has (FMI 2.0, 2.1.5)
+            self._check(self._dll.fmi2SetDebugLogging(self._c, 1, 0, None),
+                        "fmi2SetDebugLogging")
         self._in_vr = self._out_vr = None
         #: seconds spent inside fmi2SetReal, fmi2DoStep and fmi2GetReal (timed=True only)
         self.fmi_time = 0.0
         self.timed = timed
         calls = self._dll
         if self.python_fmu:
-            calls = ctypes.PyDLL(self._dll._name, handle=self._dll._handle)
+            raw = self._fmu.dll
+            calls = ctypes.PyDLL(raw._name, handle=raw._handle)
             for name in ("fmi2SetReal", "fmi2DoStep", "fmi2GetReal"):
-                theirs, ours = getattr(self._dll, name), getattr(calls, name)
+                theirs, ours = getattr(raw, name), getattr(calls, name)
                 ours.argtypes, ours.restype = theirs.argtypes, theirs.restype
+            if fmi_log:
+                calls = LoggedCalls(calls, self.name)
         self._fn_set, self._fn_step, self._fn_get = (
             self._timed(f) if timed else f
             for f in (calls.fmi2SetReal, calls.fmi2DoStep, calls.fmi2GetReal))
@@ -292,6 +346,8 @@ class FmuSlave:
         if status >= 1:
             log.log(logging.WARNING if status == 1 else logging.ERROR,
                     "%s [%s]: %s", self.name, category, message)
+        else:  # the FMU's own debug messages (--fmi-log turns them on)
+            log.debug("%s [%s]: %s", self.name, category, message)
 
     def failed(self, status: int, function: str, time: float) -> None:
         """Raise the :class:`CosimError` of a per-step call that returned ``status`` at
@@ -444,6 +500,9 @@ class FmuSlave:
         the time spent in them."""
         def address(f):
             return ctypes.cast(f, ctypes.c_void_p).value
+        if self.fmi_log:
+            raise UsageError("the C loop makes the FMI calls itself, which the FMI call log "
+                             "cannot see: --fmi-log runs the Python loop (--core python)")
         dll = self._dll
 
         def add_fmi_time(seconds):

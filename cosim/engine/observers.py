@@ -30,7 +30,7 @@ from typing import Protocol, Sequence
 import numpy as np
 
 __all__ = ["Observer", "RunObserver", "CsvRecorder", "MemoryRecorder", "ProgressObserver",
-           "EnvelopeObserver", "read_result_csv"]
+           "EnvelopeObserver", "read_result_csv", "write_result_csv"]
 
 
 class Observer(Protocol):
@@ -193,6 +193,19 @@ def read_result_csv(path: Path) -> dict:
         header = [h.strip() for h in next(csv.reader(fh), [])]
     data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
     return {name: data[:, j] for j, name in enumerate(header)}
+
+
+def write_result_csv(path: Path, data: dict) -> Path:
+    """``{"time": t, name: values}`` (a run kept in memory) as the recorder writes it."""
+    names = [n for n in data if n != "time"]
+    rec = CsvRecorder(path, names, list(range(1, len(names) + 1)))
+    try:
+        rows = np.column_stack([np.asarray(data["time"], float)]
+                               + [np.asarray(data[n], float) for n in names])
+        rec.observe(0, rows[:, 0], rows)
+    finally:
+        rec.close()
+    return Path(path)
 
 
 class EnvelopeObserver:

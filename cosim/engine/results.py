@@ -21,7 +21,12 @@ from cosim.engine.lifecycle import write_whole
 from cosim.engine.observers import read_result_csv
 
 __all__ = ["RunSettings", "RunResult", "DIVERGED_MAGNITUDE", "divergence", "write_summary",
-           "write_refused", "run_files", "finite_only", "strict_json"]
+           "write_refused", "run_files", "finite_only", "strict_json", "RESULT_FORMATS",
+           "result_format", "write_result_mat"]
+
+#: The result files a run also writes where the user names one (``--output-file``), by
+#: the file's extension: FMI cross-check CSV, or the MAT-file of Modelica tools.
+RESULT_FORMATS = {".csv": "csv", ".mat": "mat"}
 
 
 @dataclass(frozen=True)
@@ -115,6 +120,24 @@ class RunResult:
         return pd.DataFrame({k: v for k, v in data.items() if k != "time"},
                             index=pd.Index(data["time"], name="time"))
 
+    def save(self, path) -> Path:
+        """The recorded rows into ``path``, in the format its extension names
+        (`result_format`): ``.csv`` the run's FMI cross-check CSV as it is, ``.mat`` the
+        result file of Modelica tools (`write_result_mat`), with the units as descriptions."""
+        import shutil
+        path = Path(path)
+        if result_format(path) == "csv":
+            if self.csv_path is not None:
+                shutil.copyfile(self.csv_path, path)
+            else:
+                from cosim.engine.observers import write_result_csv
+                write_result_csv(path, self.data())
+        else:
+            data = self.data()
+            write_result_mat(path, data, {n: f"[{self.units[n]}]" for n in data
+                                          if self.units.get(n)})
+        return path
+
     def summary(self) -> dict:
         """What ``summary.json`` holds; strict JSON (`strict_json`): a number that is not
         finite (a metric of a run that diverged) is None, and ``"non_finite"`` names it with
@@ -160,6 +183,52 @@ def divergence(display: Optional[dict], bound: float = DIVERGED_MAGNITUDE) -> Op
                             f"in the bin from t={first['time']:.6g} s (the physical range: "
                             f"finite and at most {bound:g} in magnitude)")
     return first
+
+
+def result_format(path) -> str:
+    """``"csv"`` or ``"mat"``, from the extension of ``path`` (`RESULT_FORMATS`); a
+    `UsageError` names the extension otherwise."""
+    from cosim.errors import UsageError
+    suffix = Path(path).suffix.lower()
+    if suffix not in RESULT_FORMATS:
+        raise UsageError(f"result file {path}: the extension picks the format, one of "
+                         f"{', '.join(RESULT_FORMATS)} (FMI cross-check CSV, or a MAT-file "
+                         f"as Modelica tools write), but was {suffix or 'none'!r}")
+    return RESULT_FORMATS[suffix]
+
+
+def _char_matrix(texts, transposed: bool) -> np.ndarray:
+    width = max(1, max(len(t) for t in texts))
+    rows = np.array([list(t.ljust(width)) for t in texts], dtype="U1")
+    # contiguous: scipy.io.savemat (1.x) writes a transposed view of characters scrambled
+    return np.ascontiguousarray(rows.T) if transposed else rows
+
+
+def write_result_mat(path, data: dict, descriptions: Optional[dict] = None) -> Path:
+    """``{"time": t, name: values, ...}`` as the MAT-file (version 4) result format of
+    Dymola and OpenModelica (``Aclass`` "Atrajectory" 1.1 binTrans): ``name`` and
+    ``description`` as character matrices, one column per variable; ``dataInfo`` one column
+    (block, signed index, 0 interpolation, -1 extrapolation) per variable; ``data_1`` the
+    start and end time; ``data_2`` one row per variable over time, ``time`` first.
+    Written with ``scipy.io.savemat``; read back by ``scipy.io.loadmat`` and by readers of
+    Modelica results (DyMat, OMPython)."""
+    from scipy.io import savemat
+    names = ["time"] + [n for n in data if n != "time"]
+    descriptions = descriptions or {}
+    time = np.asarray(data["time"], dtype=float)
+    info = np.zeros((4, len(names)), dtype=np.int32)
+    info[:, 0] = (0, 1, 0, -1)  # time: the abscissa of every block
+    for j in range(1, len(names)):
+        info[:, j] = (2, j + 1, 0, -1)
+    rows = np.vstack([np.asarray(data[n], dtype=float) for n in names])
+    ends = np.array([[time[0], time[-1]]]) if len(time) else np.zeros((1, 2))
+    savemat(str(path), {
+        "Aclass": _char_matrix(["Atrajectory", "1.1", "", "binTrans"], transposed=False),
+        "name": _char_matrix(names, transposed=True),
+        "description": _char_matrix([descriptions.get(n, "") for n in names],
+                                    transposed=True),
+        "dataInfo": info, "data_1": ends, "data_2": rows}, format="4")
+    return Path(path)
 
 
 def write_summary(out_dir, result: RunResult) -> Path:

@@ -298,14 +298,16 @@ def study_system(cfg: StudyConfig, system=None) -> Path:
 def run_points(cfg: StudyConfig, points: Sequence[tuple], seeds=None, out_dir=None,
                workers: Optional[int] = None, in_process: bool = False,
                progress: Optional[bool] = False, system=None,
-               counts: Optional[dict] = None) -> Dict[tuple, dict]:
+               counts: Optional[dict] = None,
+               scheduler: Optional[str] = None) -> Dict[tuple, dict]:
     """Run every point on every seed: ``{(point, controller, seed): metrics}``.
 
     Each run is a `cosim.runs.batch.Job` with the band metrics (``cfg.band_hz``); with
     ``out_dir`` the records are cached in ``out_dir/cache`` (`cosim.runs.cache.Cache`) and
     the runs that have one are not run again (``counts``, a dict, gets ``"computed"`` and
     ``"cached"`` added to). A failed run raises `cosim.errors.MrCosimError`
-    naming it once the batch is done (its record stays in the cache)."""
+    naming it once the batch is done (its record stays in the cache). ``scheduler``: an
+    existing dask scheduler's address instead of a local cluster of ``workers``."""
     from cosim.runs.batch import Batch, Job
     from cosim.studies.damper_identification import suspension_velocity_rms
     from cosim.errors import MrCosimError
@@ -320,7 +322,7 @@ def run_points(cfg: StudyConfig, points: Sequence[tuple], seeds=None, out_dir=No
         for seed in seeds:
             for c, spec in point_specs(cfg, point, seed, sigma_v).items():
                 wanted[point, c, seed] = normalise_spec(spec)
-    batch = Batch(system, workers=workers, in_process=in_process,
+    batch = Batch(system, workers=workers, scheduler=scheduler, in_process=in_process,
                   cache=Cache(out_dir) if out_dir is not None else None)
     keys = {k: run_key(s, batch.sha, cfg.band_hz) for k, s in wanted.items()}
     band_names = _band_names(cfg)
@@ -599,22 +601,25 @@ def _combo_text(c: dict) -> str:
 
 # ---------------------------------------------------------------------------- the study
 def run_study(cfg: StudyConfig, out_dir, workers: Optional[int] = None,
-              progress: Optional[bool] = None, system=None, log=print) -> dict:
-    """The coarse grid, then the refinement: the study's JSON document."""
+              progress: Optional[bool] = None, system=None, log=print,
+              scheduler: Optional[str] = None) -> dict:
+    """The coarse grid, then the refinement: the study's JSON document; on a local dask
+    cluster of ``workers``, or on the existing one at ``scheduler``."""
     started = _time.perf_counter()
     coarse = [combo + pair for combo in cfg.combos()
               for pair in itertools.product(cfg.c_eq_off, cfg.c_eq_on)]
     log(f"inverse: coarse grid, {len(coarse)} points x {len(cfg.seeds)} seeds")
     counts = {}
     metrics = run_points(cfg, coarse, out_dir=out_dir, workers=workers, progress=progress,
-                         system=system, counts=counts)
+                         system=system, counts=counts, scheduler=scheduler)
     judged = {p: judge(cfg, p, metrics) for p in coarse}
     stages = {p: "coarse" for p in coarse}
     fine = refinement(cfg, judged)
     if fine:
         log(f"inverse: refinement, {len(fine)} points x {len(cfg.seeds)} seeds")
         metrics.update(run_points(cfg, fine, out_dir=out_dir, workers=workers,
-                                  progress=progress, system=system, counts=counts))
+                                  progress=progress, system=system, counts=counts,
+                                  scheduler=scheduler))
         judged.update({p: judge(cfg, p, metrics) for p in fine})
         stages.update({p: "refined" for p in fine})
     found = analyse(cfg, judged)
@@ -633,6 +638,7 @@ def run_study(cfg: StudyConfig, out_dir, workers: Optional[int] = None,
     doc = {"what": "an exploration of the inputs the paper leaves open; not the shipped "
                    "configuration",
            "workers": workers or default_workers(),
+           **({"scheduler": scheduler} if scheduler else {}),
            "n_points": {"coarse": len(coarse), "refined": len(fine)},
            "settings": {"system": Path(system or cfg.system).name, "seeds": list(cfg.seeds),
                         "duration": cfg.duration, "step": cfg.step,

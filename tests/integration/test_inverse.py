@@ -70,3 +70,27 @@ def test_the_band_metric_of_a_run_is_what_compare_reports(native_fmus):
         assert "series" not in record
         assert {k: record["metrics"][k] for k in BAND_NAMES.values()} == result.band[c][0]
         assert {k: record["metrics"][k] for k in result.runs[c][0]} == result.runs[c][0]
+
+
+@pytest.mark.fmu
+@pytest.mark.dask
+def test_the_study_runs_on_an_existing_scheduler(system_ssp, tmp_path):
+    """``mr-cosim inverse --scheduler``: the study's runs go to the cluster at that address
+    (its scheduler sees them) and give what the same runs give in this process."""
+    import dataclasses
+
+    import dask
+    from distributed import LocalCluster
+    cfg = dataclasses.replace(inverse.load_study(CONFIG), duration=0.05, seeds=(1,))
+    point = tuple(cfg.stated)
+    here = inverse.run_points(cfg, [point], in_process=True, system=system_ssp)
+    with dask.config.set({"temporary-directory": str(tmp_path)}):
+        with LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
+                          dashboard_address="127.0.0.1:0") as cluster:
+            there = inverse.run_points(cfg, [point], system=system_ssp,
+                                       scheduler=cluster.scheduler_address)
+            ran = {key.split("-")[0] for key in cluster.scheduler.task_prefixes}
+    assert ran, "the scheduler saw no task"
+    assert set(there) == set(here) and len(here) == 3  # passive, skyhook, combined
+    for key in here:
+        assert there[key] == here[key], key
