@@ -23,12 +23,13 @@ The modules, one reason to change each:
 ``core``          the bridge to the C loop (the extension ``_mrsc_stepcore``,
                   built from ``_stepcore.c``)
 ``fmu``           how the master talks to an FMU: FmuSlave over fmpy, the FMI callbacks
-                  and their one logger, instantiation
+                  and their one logger, the FMI call log, instantiation
 ``observers``     what is watched and kept of a run: the Observer protocols, the CSV and
                   memory recorders, envelopes, progress
 ``inputs``        how a run's inputs are read and given: input files, numeric CSV,
                   InputSource, TableInputs
-``results``       what a run reports: RunSettings, RunResult, strict JSON, summary.json
+``results``       what a run reports: RunSettings, RunResult, strict JSON, summary.json,
+                  the result file a user names (CSV, the MAT-file of Modelica tools)
 ``limits``        the memory and disk a run's rows may take
 ``lifecycle``     how work starts and stops: signals, temporary and output folders, OS
                   errors

@@ -1,7 +1,8 @@
 """What a run gives back and leaves in its folder: `RunSettings`, `RunResult`, the strict
 JSON of its summary, and the one writer of the run's ``summary.json`` (`write_summary`,
-`write_refused`; `run_files` lists every file a run writes). Its one reason to change: what
-a run reports.
+`write_refused`; `run_files` lists every file a run writes), and the result file a user
+names (`RunResult.save`: CSV, or the MAT-file of Modelica tools, `write_result_mat`). Its one
+reason to change: what a run reports.
 
 The rows themselves go to ``timeseries.csv`` as the run goes (`cosim.engine.observers`
 ``CsvRecorder``); `divergence` reads the run's envelope to tell whether its values left the
