@@ -321,7 +321,7 @@ class Execution:
             values_set={f"{c}.{v}": value for c, given in start_values.items()
                         for v, value in given.items()},
             unconnected_inputs={f"{c}.{v}": start for c, v, start in self.unconnected},
-            order_from="given" if order else "feedthrough")
+            order_from="given" if order else "feedthrough", start_time=self.t0)
         return self._run(names_order, start_values, inputs, record, list(observers), out_dir,
                          settings, progress, timed)
 

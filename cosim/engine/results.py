@@ -55,6 +55,7 @@ class RunSettings:
     #: where the Gauss-Seidel order came from: "given", or "feedthrough" (the FMUs'
     #: ModelStructure, `cosim.engine.connections.feedthrough_order`)
     order_from: str = "given"
+    start_time: float = 0.0  # [s] t0, the first communication point
 
 
 @dataclass

@@ -44,6 +44,9 @@ def test_start_and_stop_time_give_the_run_between_them(system_ssp, tmp_path):
     _run(system_ssp, tmp_path / "b", "--start-time", "0.5", "--duration", "0.02")
     names, rows = _table(tmp_path / "a" / "timeseries.csv")
     np.testing.assert_allclose(rows[:, 0], 0.5 + np.arange(21) * H, rtol=0, atol=1e-12)
+    import json
+    settings = json.loads((tmp_path / "a" / "summary.json").read_text())["settings"]
+    assert (settings["start_time"], settings["duration"]) == (0.5, pytest.approx(0.02))
     assert (tmp_path / "a" / "timeseries.csv").read_bytes() == \
         (tmp_path / "b" / "timeseries.csv").read_bytes()
     # the road is the one of a run from 0 s, entered at 0.5 s (seed 1, as generate_road)
