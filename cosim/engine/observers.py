@@ -30,8 +30,8 @@ from typing import Protocol, Sequence
 
 import numpy as np
 
-__all__ = ["Observer", "RunObserver", "CsvRecorder", "MemoryRecorder", "ProgressObserver", "bar_size",
-           "EnvelopeObserver", "read_result_csv"]
+__all__ = ["Observer", "RunObserver", "CsvRecorder", "MemoryRecorder", "ProgressObserver",
+           "bar_size", "EnvelopeObserver", "read_result_csv", "write_result_csv"]
 
 
 class Observer(Protocol):
@@ -79,7 +79,8 @@ class CsvRecorder:
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._fh = open(self.path, "wb", buffering=0)
         self._good = 0  # bytes of whole rows in the file
-        self._write((",".join(f'"{n}"' for n in ["time"] + self.names) + "\n").encode())
+        self._write((",".join('"' + n.replace('"', '""') + '"'  # RFC 4180 quoting
+                             for n in ["time"] + self.names) + "\n").encode())
 
     def _write(self, data: bytes) -> None:
         view = memoryview(data)
@@ -198,12 +199,27 @@ class ProgressObserver:
 
 
 def read_result_csv(path: Path) -> dict:
-    """A recorder's CSV back as ``{name: array}`` (header names without quotes)."""
+    """A recorder's CSV (or any FMI cross-check CSV) back as ``{name: array}``: the header
+    read with the `csv` module, so a quoted name may hold commas (``"a,b"``)."""
+    import csv
     path = Path(path)
-    with path.open() as fh:
-        header = [h.strip().strip('"') for h in fh.readline().rstrip("\n").split(",")]
+    with path.open(encoding="utf-8-sig", newline="") as fh:
+        header = [h.strip() for h in next(csv.reader(fh), [])]
     data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
     return {name: data[:, j] for j, name in enumerate(header)}
+
+
+def write_result_csv(path: Path, data: dict) -> Path:
+    """``{"time": t, name: values}`` (a run kept in memory) as the recorder writes it."""
+    names = [n for n in data if n != "time"]
+    rec = CsvRecorder(path, names, list(range(1, len(names) + 1)))
+    try:
+        rows = np.column_stack([np.asarray(data["time"], float)]
+                               + [np.asarray(data[n], float) for n in names])
+        rec.observe(0, rows[:, 0], rows)
+    finally:
+        rec.close()
+    return Path(path)
 
 
 class EnvelopeObserver:
