@@ -29,15 +29,16 @@ def add_parser(subparsers) -> None:
     p = subparsers.add_parser(
         "plot", help="draw the signals of a run (or several overlaid), one per panel",
         usage="mr-cosim plot [-h] [--from T0] [--to T1] [--out FILE] [--dpi N] "
-              "RESULT [RESULT ...] [SIGNAL ...]",
+              "[--fmu FILE ...] RESULT [RESULT ...] [SIGNAL ...]",
         description="Draw recorded signals, one per panel on a shared time axis. A RESULT is "
-                    "a run folder (timeseries.csv + summary.json: units on the axes, scenario, "
-                    "seed, road and step in the title) or an FMI cross-check CSV (first "
-                    "column time). The first argument is a RESULT; each following one that is "
-                    "an existing file or folder is another RESULT, overlaid in its own style; "
-                    "the rest are SIGNAL names. No SIGNAL: the body's heave, pitch and roll "
-                    "accelerations and angles, else the first four columns. Options go before "
-                    "or after the RESULTs and SIGNALs, not between them.",
+                    "a run folder (timeseries.csv + summary.json: the descriptions and units "
+                    "of the run's FMUs on the panels, scenario, seed, road and step in the "
+                    "title) or an FMI cross-check CSV (first column time; --fmu gives its "
+                    "descriptions and units). The first argument is a RESULT; each following "
+                    "one that is an existing file or folder is another RESULT, overlaid in its "
+                    "own style; the rest are SIGNAL names. No SIGNAL: the body's heave, pitch "
+                    "and roll accelerations and angles, else the first four columns. Options "
+                    "go before or after the RESULTs and SIGNALs, not between them.",
         epilog="examples: mr-cosim plot runs/combined; mr-cosim plot runs/passive "
                "runs/combined vehicle.a_g vehicle.defl_FR --from 2 --to 4 --out cmp.svg")
     p.add_argument("arguments", nargs="+", metavar="RESULT|SIGNAL",
@@ -52,6 +53,10 @@ def add_parser(subparsers) -> None:
     p.add_argument("--dpi", type=float, default=figures.DPI,
                    help=f"resolution of a PNG [dots per inch] (default {figures.DPI}, "
                         f"{figures.DPI_RANGE[0]} to {figures.DPI_RANGE[1]})")
+    p.add_argument("--fmu", action="append", default=[], metavar="FILE",
+                   help="an FMU whose model description gives the units and descriptions "
+                        "of a CSV's signals (repeatable; a run folder's own FMUs are read "
+                        "from its summary.json)")
     p.set_defaults(func=_cmd_plot)
 
 
@@ -60,8 +65,12 @@ def _cmd_plot(args) -> int:
     figures.check_dpi(args.dpi)
     if args.out is not None:
         out_format(args.out)  # before anything is read
+    for fmu in args.fmu:
+        if not Path(fmu).is_file():
+            raise UsageError(f"--fmu {fmu}: no such FMU file")
     results = [read_result(s) for s in sources]
     out = Path(args.out) if args.out is not None else default_out(results)
-    path = plot(results, signals or None, args.start, args.stop, out, args.dpi)
+    path = plot(results, signals or None, args.start, args.stop, out, args.dpi,
+                fmus=args.fmu)
     print(f"wrote {path}")
     return 0

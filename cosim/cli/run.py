@@ -188,6 +188,7 @@ def _cmd_run(args) -> int:
     drawn = is_car and not args.no_plot
     if drawn:
         from cosim.figures.run import plot_run
+        from cosim.figures.signals import system_variables
         road = result.settings.inputs
         road_text = (f"road {args.road_csv}" if args.road_csv else
                      f"ISO 8608 class {args.road_class}, {args.speed_kmh:g} km/h, seed "
@@ -197,7 +198,8 @@ def _cmd_run(args) -> int:
         figure = out / f"signals.{args.format}"
         try:
             figure = plot_run(display, figure, dpi=args.dpi,
-                              title=f"{scenario}, {road_text}, step {args.step:g} s")
+                              title=f"{scenario}, {road_text}, step {args.step:g} s",
+                              variables=system_variables(result.settings.system))
         except OSError as exc:  # a full disk: the run is kept, summary.json says so
             _figure_failed(result, out, figure, exc)
             raise

@@ -22,17 +22,44 @@ from pathlib import Path
 import numpy as np
 
 from cosim.figures import style as figures
+from cosim.figures.signals import system_variables
+
 #: The controllers' colours (kept for callers of the old module); styles in
 #: ``cosim.figures.style.CONTROLLER_STYLES``.
 COLORS = {c: s["color"] for c, s in figures.CONTROLLER_STYLES.items()}
 
+#: The paired difference combined minus skyhook: the palette's reddish purple, apart from
+#: every controller's colour.
+DIFFERENCE_COLOR = figures.OKABE_ITO[3]
 ZOOM_S = 2.0  # default zoom window [s]
 PSD_MAX_HZ = 25.0
 PAPER_PSD_MAX_HZ = 5.0
 
-PSD_PANELS = (("vehicle.a_g", "(a) vertical acceleration", "(m/s²)²/Hz"),
-              ("vehicle.alpha_theta", "(b) pitch acceleration", "(rad/s²)²/Hz"),
-              ("vehicle.alpha_phi", "(c) roll acceleration", "(rad/s²)²/Hz"))
+#: Fig. 9's panels: the signal, its caption and its unit where the FMUs do not say one.
+PSD_PANELS = (("vehicle.a_g", "(a) vertical acceleration", "m/s2"),
+              ("vehicle.alpha_theta", "(b) pitch acceleration", "rad/s2"),
+              ("vehicle.alpha_phi", "(c) roll acceleration", "rad/s2"))
+#: The time-history figures: file name, signals, their captions and units (the FMUs'
+#: units where the system can be read, these where not), title.
+HISTORIES = {
+    "fig6_body_vertical": (["vehicle.a_g", "vehicle.z_g"],
+                           [("(a) heave acceleration", "m/s2"),
+                            ("(b) heave displacement", "m")],
+                           "Fig. 6: body centre, vertical"),
+    "fig7_pitch_angle": (["vehicle.theta"], [("pitch angle", "rad")], "Fig. 7: pitch angle"),
+    "fig8_roll_angle": (["vehicle.phi"], [("roll angle", "rad")], "Fig. 8: roll angle"),
+    "right_front_travel_tyre_load": (
+        ["vehicle.defl_FR", "vehicle.tyre_load_dyn_FR"],
+        [("suspension travel", "m"), ("dynamic tyre load", "N")],
+        "Sec. V.B: right front suspension travel and dynamic tyre load"),
+}
+
+
+def unit_of(variables: dict, signal: str, default: str) -> str:
+    """The unit the FMUs declare for ``signal`` (``variables``:
+    `cosim.figures.signals.system_variables`), else ``default``."""
+    var = variables.get(signal)
+    return var.unit if var is not None and var.unit is not None else default
 
 
 def _subtitle(result, seeds=None, extra=()) -> str:
@@ -113,11 +140,11 @@ def time_history_figure(result, signals, labels, title: str, zoom=None, dpi: flo
             else:
                 n = min(len(yc), len(ys))
                 diff = np.asarray(yc[:n]) - np.asarray(ys[:n])
-                style = {"color": "tab:purple", "linestyle": "-", "linewidth": 0.8,
+                style = {"color": DIFFERENCE_COLOR, "linestyle": "-", "linewidth": 0.8,
                          "zorder": 3, "label": "combined − skyhook (same road)"}
                 figures.draw_envelope(ax, t[:n], diff, bins, style, fill=True, alpha=0.8)
                 keep = (t[:n] >= t0) & (t[:n] <= t1)
-                az.plot(t[:n][keep], diff[keep], color="tab:purple", linewidth=0.8)
+                az.plot(t[:n][keep], diff[keep], color=DIFFERENCE_COLOR, linewidth=0.8)
             for a in (ax, az):
                 a.axhline(0.0, color="0.3", linewidth=0.6, zorder=1)
             ax.set_ylabel(f"comb. − sky.\n{unit}", fontsize=8)
@@ -136,7 +163,7 @@ def time_history_figure(result, signals, labels, title: str, zoom=None, dpi: flo
     handles = [_legend_handle(c, k) for k, c in enumerate(controllers)]
     if paired:
         from matplotlib.lines import Line2D
-        handles.append(Line2D([], [], color="tab:purple", linewidth=3, alpha=0.6,
+        handles.append(Line2D([], [], color=DIFFERENCE_COLOR, linewidth=3, alpha=0.6,
                               label="combined − skyhook on the same road"))
     handles.append(_zoom_handle())
     _figure_legend(fig, handles)
@@ -159,9 +186,12 @@ def _figure_legend(fig, handles):
     figures.figure_legend(fig, handles, ncol=5, where="lower center")
 
 
-def psd_figure(result, max_hz: float = PSD_MAX_HZ, paper_hz: float = PAPER_PSD_MAX_HZ):
+def psd_figure(result, max_hz: float = PSD_MAX_HZ, paper_hz: float = PAPER_PSD_MAX_HZ,
+               variables=None):
     """Fig. 9: the PSDs of ``result.psd`` on log axes to ``max_hz``, and the paper's linear
-    view to ``paper_hz`` under them."""
+    view to ``paper_hz`` under them; the units are the FMUs' (``variables``), squared per
+    hertz and typeset."""
+    variables = variables or {}
     controllers = _controllers(result.psd)
     fig = figures.new_figure(13.0, 7.6)
     axes = fig.subplots(2, len(PSD_PANELS), squeeze=False)
@@ -186,7 +216,8 @@ def psd_figure(result, max_hz: float = PSD_MAX_HZ, paper_hz: float = PAPER_PSD_M
         bottom.set_title(f"{name}, 0-{paper_hz:g} Hz (the paper's view)", fontsize=9)
         for a in (top, bottom):
             a.set_xlabel("frequency [Hz]", fontsize=9)
-            a.set_ylabel(f"PSD [{unit}]", fontsize=9)
+            a.set_ylabel(figures.axis_label(
+                "PSD", f"({unit_of(variables, signal, unit)})^2/Hz"), fontsize=9)
             a.grid(True, which="major", alpha=0.35)
             a.tick_params(labelsize=8)
         top.grid(True, which="minor", alpha=0.12)
@@ -199,29 +230,25 @@ def psd_figure(result, max_hz: float = PSD_MAX_HZ, paper_hz: float = PAPER_PSD_M
 
 
 def write_figures(result, out_dir: Path, format: str = "png", dpi: float = figures.DPI,
-                  zoom=None) -> dict:
+                  zoom=None, variables=None) -> dict:
     """Every figure into ``out_dir``; returns ``{name: path}`` (the report links them).
     ``format``: "png", "svg" or "pdf"; ``dpi``: resolution [dots per inch]; ``zoom``:
     ``(t0, t1)`` [s] of the time histories' zoom window (default: around the largest
-    passive excursion)."""
+    passive excursion); ``variables``: ``{name: Variable}`` of the FMUs, for the units
+    (default: read from the system ``result.settings["system"]`` names)."""
     out_dir = Path(out_dir)
     fmt = figures.check_format(format)
-    histories = {
-        "fig6_body_vertical": (["vehicle.a_g", "vehicle.z_g"],
-                               ["(a) heave acceleration [m/s²]", "(b) heave displacement [m]"],
-                               "Fig. 6: body centre, vertical"),
-        "fig7_pitch_angle": (["vehicle.theta"], ["pitch angle [rad]"], "Fig. 7: pitch angle"),
-        "fig8_roll_angle": (["vehicle.phi"], ["roll angle [rad]"], "Fig. 8: roll angle"),
-        "right_front_travel_tyre_load": (
-            ["vehicle.defl_FR", "vehicle.tyre_load_dyn_FR"],
-            ["suspension travel [m]", "dynamic tyre load [N]"],
-            "Sec. V.B: right front suspension travel and dynamic tyre load"),
-    }
+    if variables is None:
+        system = (getattr(result, "settings", None) or {}).get("system")
+        variables = system_variables(system) if isinstance(system, str) else {}
     paths = {}
-    for name, (signals, labels, title) in histories.items():
+    for name, (signals, captions, title) in HISTORIES.items():
+        labels = [figures.axis_label(caption, unit_of(variables, signal, unit))
+                  for signal, (caption, unit) in zip(signals, captions)]
         fig = time_history_figure(result, signals, labels, title, zoom=zoom, dpi=dpi)
         paths[name] = figures.save(fig, out_dir / name, fmt, dpi)
-    paths["fig9_psd"] = figures.save(psd_figure(result), out_dir / "fig9_psd", fmt, dpi)
+    paths["fig9_psd"] = figures.save(psd_figure(result, variables=variables),
+                                     out_dir / "fig9_psd", fmt, dpi)
     from cosim.figures.damper_loops import write_loops
     paths["fig3_damper_loops"] = write_loops(out_dir, format=fmt, dpi=dpi)["figure"]
     return paths

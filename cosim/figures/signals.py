@@ -5,15 +5,20 @@ plot``). One reason to change: how recorded signals are read and drawn.
     mr-cosim plot runs/combined                                  # the body signals
     mr-cosim plot runs/passive runs/combined vehicle.a_g vehicle.defl_FR --from 2 --to 4
     mr-cosim plot result.csv der(x) --out x.svg                  # any FMI cross-check CSV
+    mr-cosim plot out.csv a_g --fmu fmus/VehiclePlant.fmu        # its units and words
 
 A RESULT is a run folder (``timeseries.csv`` and ``summary.json``, as ``mr-cosim run --out``
-writes it: the units go on the axes; scenario, seed, road and step into the title and the
-legend) or a CSV file of the FMI cross-check rules (first column ``time``, quoted names, as
-``fmpy.util.write_csv`` writes it; units unknown). The arguments are told apart by what
-they are: the first is always a RESULT; each one after it that is an existing file or
-folder is another RESULT, overlaid in a style of its own; the first that is not, and every
-one after it, is a SIGNAL (a column name). No SIGNAL: the body's heave, pitch and roll
-accelerations and angles where the RESULTs hold them, else their first four columns.
+writes it: its summary names the system, whose FMUs' model descriptions give each panel's
+description and unit; scenario, seed, road and step go into the title and the legend) or a
+CSV file of the FMI cross-check rules (first column ``time``, quoted names, as
+``fmpy.util.write_csv`` writes it; its units and descriptions come from ``--fmu FILE``,
+``fmus=`` in Python, else they are unknown). Units are typeset (``m/s²``, ``N·s/m``:
+`cosim.figures.style.unit_text`); a panel's title is the description beside the raw name.
+The arguments are told apart by what they are: the first is always a RESULT; each one after
+it that is an existing file or folder is another RESULT, overlaid in a style of its own; the
+first that is not, and every one after it, is a SIGNAL (a column name). No SIGNAL: the
+body's heave, pitch and roll accelerations and angles where the RESULTs hold them, else
+their first four columns.
 
 From Python, :func:`plot` takes paths or :class:`cosim.engine.results.RunResult` objects and
 returns the :class:`matplotlib.figure.Figure` (or writes it, ``out=``). Long series are
@@ -24,7 +29,7 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Optional
 
@@ -40,15 +45,16 @@ BODY_SIGNALS = ("vehicle.a_g", "vehicle.alpha_theta", "vehicle.alpha_phi",
 #: Columns drawn by default from a CSV that holds none of :data:`BODY_SIGNALS`.
 DEFAULT_COLUMNS = 4
 #: The looks of overlaid runs whose scenarios do not tell them apart: the first wide and
-#: grey at the back, the second thin and red on top, then dashed, dash-dotted, dotted.
+#: grey at the back, the second thin and vermillion on top, then dashed blue, dash-dotted
+#: bluish green, dotted reddish purple (`figures.OKABE_ITO`: apart for colour-blind eyes).
 RUN_STYLES = (
     {"color": "0.45", "linestyle": "-", "linewidth": 1.7, "zorder": 2},
-    {"color": "tab:red", "linestyle": "-", "linewidth": 0.9, "zorder": 5},
-    {"color": "tab:blue", "linestyle": "--", "linewidth": 1.2, "zorder": 4},
-    {"color": "tab:green", "linestyle": "-.", "linewidth": 1.2, "zorder": 3},
-    {"color": "tab:purple", "linestyle": ":", "linewidth": 1.4, "zorder": 3},
+    {"color": figures.OKABE_ITO[1], "linestyle": "-", "linewidth": 0.9, "zorder": 5},
+    {"color": figures.OKABE_ITO[0], "linestyle": "--", "linewidth": 1.2, "zorder": 4},
+    {"color": figures.OKABE_ITO[2], "linestyle": "-.", "linewidth": 1.2, "zorder": 3},
+    {"color": figures.OKABE_ITO[3], "linestyle": ":", "linewidth": 1.4, "zorder": 3},
 )
-SINGLE_STYLE = {"color": "tab:blue", "linestyle": "-", "linewidth": 0.8, "zorder": 3}
+SINGLE_STYLE = {"color": figures.OKABE_ITO[0], "linestyle": "-", "linewidth": 0.8, "zorder": 3}
 
 
 @dataclass
@@ -61,10 +67,68 @@ class Result:
     units: dict = field(default_factory=dict)
     settings: dict = field(default_factory=dict)  # summary.json's "settings" ({} for a CSV)
     folder: Optional[Path] = None  # where the default figure goes
+    variables: dict = field(default_factory=dict)  # {name: Variable} of its FMUs, if known
 
     @property
     def columns(self) -> list:
         return [n for n in self.data if n != "time"]
+
+
+# ------------------------------------------------------------------- the FMUs' words
+@dataclass(frozen=True)
+class Variable:
+    """What an FMU's model description says of a variable: its unit (``None``: none
+    declared) and its description, without a unit it may end with."""
+
+    unit: Optional[str]
+    description: str
+
+
+def fmu_variables(fmu, instance: Optional[str] = None) -> dict:
+    """``{name: Variable}`` of every variable of the FMU file ``fmu`` (read with fmpy's
+    ``read_model_description``); names ``instance.variable`` where ``instance`` is given,
+    else the bare variable names (as ``fmpy simulate`` records them). An unreadable FMU is
+    refused naming it."""
+    from fmpy import read_model_description
+    try:
+        md = read_model_description(str(fmu), validate=False)
+    except Exception as exc:  # fmpy raises what zipfile and lxml raise
+        raise UsageError(f"--fmu {fmu}: cannot read its modelDescription.xml "
+                         f"({str(exc).splitlines()[0] if str(exc) else type(exc).__name__})"
+                         ) from None
+    out = {}
+    for v in md.modelVariables:
+        unit = getattr(v, "unit", None)
+        if unit is None and getattr(v, "declaredType", None) is not None:
+            unit = getattr(v.declaredType, "unit", None)
+        name = f"{instance}.{v.name}" if instance else v.name
+        out[name] = Variable(unit, figures.plain_description(v.description))
+    return out
+
+
+def system_variables(system) -> dict:
+    """``{instance.variable: Variable}`` of every component of the SSP ``system`` (a run's
+    ``settings.system``); ``{}`` when the system cannot be read (a run folder moved away
+    from its system): the figure then has the units summary.json records."""
+    from cosim.engine.ssp import open_system
+    try:
+        with open_system(system, check=False) as sysd:
+            out = {}
+            for comp in sysd.components:
+                out.update(fmu_variables(comp.fmu, comp.name))
+            return out
+    except Exception:  # no FMU's words: the figure keeps the recorded units
+        return {}
+
+
+def lookup(variables: dict, signal: str) -> Optional[Variable]:
+    """The :class:`Variable` of a recorded ``signal``: by its full name, else (a CSV of one
+    FMU recorded as ``instance.variable``) by the name after the instance."""
+    if signal in variables:
+        return variables[signal]
+    if "." in signal:
+        return variables.get(signal.split(".", 1)[1])
+    return None
 
 
 # --------------------------------------------------------------------------- reading
@@ -140,7 +204,7 @@ def read_result(source) -> Result:
             raise UsageError(f"RunResult {name!r} holds no recorded rows")
         folder = Path(source.csv_path).parent if getattr(source, "csv_path", None) else None
         return Result(f"RunResult {name!r}", name, data, dict(source.units or {}), settings,
-                      folder)
+                      folder, _run_variables(settings))
     path = Path(source)
     if path.is_dir():
         csv = path / "timeseries.csv"
@@ -163,7 +227,12 @@ def read_result(source) -> Result:
     data = _read_csv(csv)
     units = summary.get("units") if isinstance(summary.get("units"), dict) else {}
     settings = summary.get("settings") if isinstance(summary.get("settings"), dict) else {}
-    return Result(str(source), name, data, units, settings, folder)
+    return Result(str(source), name, data, units, settings, folder, _run_variables(settings))
+
+
+def _run_variables(settings: dict) -> dict:
+    system = settings.get("system")
+    return system_variables(system) if isinstance(system, str) and system else {}
 
 
 # -------------------------------------------------------------------------- choosing
@@ -299,10 +368,28 @@ def styles(results) -> list:
 
 
 def _unit_label(results, signal: str) -> str:
-    units = list(dict.fromkeys(r.units.get(signal) for r in results if r.units.get(signal)))
+    """The y axis: the unit of ``signal`` typeset (`figures.axis_label`): what the FMUs
+    declare, else what the run recorded; ``unit unknown`` where neither says; units that
+    differ between the RESULTs side by side."""
+    units = []
+    for r in results:
+        var = lookup(r.variables, signal)
+        unit = var.unit if var is not None and var.unit is not None else r.units.get(signal)
+        if unit is not None and (unit or var is not None or signal in r.units):
+            units.append(figures.unit_text(unit) or "1")
+    units = list(dict.fromkeys(units))
     if not units:
-        return "unit unknown" if not any(r.units for r in results) else ""
+        return "unit unknown"
     return "[" + " | ".join(units) + "]"
+
+
+def _panel_title(results, signal: str) -> str:
+    """``description (raw name)`` where an FMU describes ``signal``, else the raw name."""
+    for r in results:
+        var = lookup(r.variables, signal)
+        if var is not None and var.description:
+            return f"{var.description} ({signal})"
+    return signal
 
 
 # --------------------------------------------------------------------------- drawing
@@ -331,7 +418,7 @@ def figure(results, signals=None, start=None, stop=None, dpi: float = figures.DP
             y = np.asarray(r.data[signal], dtype=float)[keep]
             figures.draw_envelope(ax, t, y, bins, {**look, "label": name}, fill=True,
                                   alpha=0.35)
-        ax.set_title(signal, fontsize=9)
+        ax.set_title(_panel_title(results, signal), fontsize=9)
         ax.set_ylabel(_unit_label(results, signal), fontsize=9)
         ax.grid(True, alpha=0.3)
         ax.tick_params(labelsize=8)
@@ -371,7 +458,8 @@ def out_format(out) -> str:
     return suffix
 
 
-def plot(results, signals=None, start=None, stop=None, out=None, dpi: float = figures.DPI):
+def plot(results, signals=None, start=None, stop=None, out=None, dpi: float = figures.DPI,
+         fmus=()):
     """The signals of one result or several overlaid; see the module's docstring.
 
     results : a path (run folder or CSV), a :class:`cosim.engine.results.RunResult`, or a list
@@ -383,12 +471,24 @@ def plot(results, signals=None, start=None, stop=None, out=None, dpi: float = fi
         Write the figure there (format from the extension: png, svg or pdf) and return
         the path; None returns the :class:`~matplotlib.figure.Figure`.
     dpi : resolution of PNG and of the envelopes (default 150)
+    fmus : FMU files whose model descriptions give the units and descriptions of the
+        signals (bare variable names, or ``instance.variable`` matched by the variable),
+        for a CSV recorded elsewhere; a run's own system answers first for its names
     """
     if isinstance(results, (str, Path)) or hasattr(results, "settings"):
         results = [results]
     read = [r if isinstance(r, Result) else read_result(r) for r in results]
     if not read:
         raise UsageError("plot needs at least one RESULT")
+    if isinstance(fmus, (str, Path)):
+        fmus = [fmus]
+    given = {}
+    for fmu in fmus or ():
+        if not Path(fmu).is_file():
+            raise UsageError(f"--fmu {fmu}: no such FMU file")
+        given.update(fmu_variables(fmu))
+    if given:
+        read = [replace(r, variables={**r.variables, **given}) for r in read]
     fmt = out_format(out) if out is not None else None
     fig = figure(read, signals, start, stop, dpi)
     if out is None:

@@ -7,7 +7,9 @@ Only matplotlib's object API (:class:`matplotlib.figure.Figure`): no pyplot and 
 """
 from __future__ import annotations
 
+import io
 import math
+import re
 from pathlib import Path
 
 import numpy as np
@@ -17,22 +19,83 @@ from cosim.errors import UsageError
 FORMATS = ("png", "svg", "pdf")
 DPI = 150
 
+#: The colours of every series that shares a panel with another: Okabe and Ito's
+#: palette ("Color Universal Design", 2008), made to stay apart under the three common
+#: colour-vision deficiencies and in grey print; matplotlib's own 'tab10' is not (its blue
+#: and purple, its red and green merge for a deuteranope). Black and yellow are left out:
+#: black is the reference lines' colour, yellow is unreadable as a thin line on white.
+OKABE_ITO = ("#0072B2", "#D55E00", "#009E73", "#CC79A7", "#E69F00", "#56B4E9")
+#: Line styles that go with :data:`OKABE_ITO`, so that series stay apart without colour.
+LINESTYLES = ("-", "--", "-.", ":")
+#: Further controllers: the palette's colours that no named controller takes.
+_CYCLE = ("#E69F00", "#56B4E9")
+
 #: One look per controller, the same in every figure: colour, line style, width, drawing
 #: order (higher on top) and a readable name. Passive wide and grey at the back, skyhook
-#: dashed, combined thin and solid on top, so that none hides another.
+#: dashed, combined thin and solid on top, so that none hides another; the colours are
+#: :data:`OKABE_ITO`'s (blue, vermillion, bluish green, reddish purple), which stay apart
+#: for colour-blind readers, and the line styles tell them apart in grey print.
 CONTROLLER_STYLES = {
     "passive": {"color": "0.45", "linestyle": "-", "linewidth": 1.7, "zorder": 2,
                 "label": "passive damper (1800 N·s/m)"},
-    "skyhook": {"color": "tab:blue", "linestyle": "--", "linewidth": 1.3, "zorder": 3,
+    "skyhook": {"color": "#0072B2", "linestyle": "--", "linewidth": 1.3, "zorder": 3,
                 "label": "skyhook"},
-    "combined": {"color": "tab:red", "linestyle": "-", "linewidth": 0.9, "zorder": 4,
+    "combined": {"color": "#D55E00", "linestyle": "-", "linewidth": 0.9, "zorder": 4,
                  "label": "combined (skyhook + attitude)"},
-    "groundhook": {"color": "tab:green", "linestyle": "-.", "linewidth": 1.1, "zorder": 3,
+    "groundhook": {"color": "#009E73", "linestyle": "-.", "linewidth": 1.1, "zorder": 3,
                    "label": "groundhook"},
-    "hybrid": {"color": "tab:purple", "linestyle": ":", "linewidth": 1.3, "zorder": 3,
+    "hybrid": {"color": "#CC79A7", "linestyle": ":", "linewidth": 1.3, "zorder": 3,
                "label": "hybrid (sky- and groundhook)"},
 }
-_CYCLE = ("tab:orange", "tab:brown", "tab:pink", "tab:olive", "tab:cyan")
+
+
+def series_style(index: int) -> dict:
+    """The look of the ``index``-th of several series in one panel: a colour of
+    :data:`OKABE_ITO` and a line style of :data:`LINESTYLES`, both different for any two
+    of the first four series (colour alone tells six apart)."""
+    return {"color": OKABE_ITO[index % len(OKABE_ITO)],
+            "linestyle": LINESTYLES[index % len(LINESTYLES)]}
+
+
+# ---------------------------------------------------------------------------- units
+_SUPERSCRIPT = str.maketrans("0123456789-", "⁰¹²³⁴⁵⁶⁷⁸⁹⁻")
+
+
+def unit_text(unit) -> str:
+    """A unit string as it is typeset: exponents raised, products with a middle dot.
+
+    ``"m/s2"`` and ``"m/s^2"`` give ``m/s²``, ``"rad/s2"`` ``rad/s²``, ``"N*s/m"``,
+    ``"N.s/m"`` and ``"N s/m"`` give ``N·s/m``, ``"(m/s^2)^2/Hz"`` ``(m/s²)²/Hz``,
+    ``"s-1"`` ``s⁻¹``; a number that stands alone (``"1/s"``, ``"1e-3 m"``) is left as it
+    is; ``None`` and ``""`` give ``""``."""
+    if not unit:
+        return ""
+    text = str(unit).strip()
+    # an exponent: digits (a minus allowed) after a letter or a closing parenthesis,
+    # written with "^" or directly ("s2"); "**" as Python writes it
+    text = re.sub(r"((?<!\d)[A-Za-z]+|\))(?:\^|\*\*)?(-?\d+)(?![\d.])",
+                  lambda m: m.group(1) + m.group(2).translate(_SUPERSCRIPT), text)
+    # a product: "*", "." or a space between two unit symbols
+    after = "(?<=[A-Za-z⁰¹²³⁴⁵⁶⁷⁸⁹)])"
+    text = re.sub(after + r"\s*[*.]\s*(?=[A-Za-z(])|" + after + r"\s+(?=[A-Za-z(])", "·", text)
+    return text
+
+
+def axis_label(quantity: str = "", unit=None) -> str:
+    """``quantity [unit]`` with the unit typeset (:func:`unit_text`); ``[unit]`` without a
+    quantity; ``unit=None`` (not known): ``quantity`` or ``"unit unknown"``; ``""`` (a
+    number without unit): ``quantity [1]``."""
+    if unit is None:
+        return quantity or "unit unknown"
+    shown = unit_text(unit) or "1"
+    return f"{quantity} [{shown}]" if quantity else f"[{shown}]"
+
+
+def plain_description(description) -> str:
+    """An FMU variable's description without the unit it may end with (``"Body heave
+    acceleration [m/s2]"`` gives ``"Body heave acceleration"``): the unit goes on the axis."""
+    text = str(description or "").strip()
+    return re.sub(r"\s*\[[^\[\]]*\]$", "", text)
 
 
 def controller_style(name: str, index: int = 0) -> dict:
@@ -248,21 +311,37 @@ def _boxes(fig, renderer):
     return out
 
 
-def text_overlaps(fig, tolerance: float = 0.5) -> list:
-    """Pairs of texts of ``fig`` whose boxes overlap by more than ``tolerance`` pixels
-    each way, as laid out by matplotlib's own renderer (Agg): ``[(a, b), ...]``; empty
-    when every label can be read."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    canvas = FigureCanvasAgg(fig)
-    canvas.draw()
-    renderer = canvas.get_renderer()
-    boxes = _boxes(fig, renderer)
+def _pairs(boxes, edge, tolerance: float) -> list:
     found = []
     for i in range(len(boxes)):
         a_name, a = boxes[i]
+        if (a.x0 < edge.x0 - tolerance or a.y0 < edge.y0 - tolerance
+                or a.x1 > edge.x1 + tolerance or a.y1 > edge.y1 + tolerance):
+            found.append((a_name, "figure edge"))  # clipped: part of it is not drawn
         for b_name, b in boxes[i + 1:]:
             dx = min(a.x1, b.x1) - max(a.x0, b.x0)
             dy = min(a.y1, b.y1) - max(a.y0, b.y0)
             if dx > tolerance and dy > tolerance:
                 found.append((a_name, b_name))
+    return found
+
+
+def text_overlaps(fig, tolerance: float = 0.5, format: str = "png", dpi: float = DPI) -> list:
+    """Pairs of texts of ``fig`` whose boxes overlap by more than ``tolerance`` pixels
+    each way, and ``(text, "figure edge")`` for a text that runs off the figure (its ends
+    are clipped), as the figure is laid out when it is written in ``format`` ("png", "svg"
+    or "pdf", at ``dpi``): the figure is saved (into memory) by that format's own renderer
+    and measured while it draws, so the fonts' metrics and the layout are the file's.
+    ``[(a, b), ...]``; empty when every text can be read."""
+    fmt = check_format(format)
+    found = []
+
+    def measure(event):  # the last draw is the file's (a layout may draw before it)
+        found[:] = _pairs(_boxes(fig, event.renderer), fig.bbox, tolerance)
+
+    cid = fig.canvas.mpl_connect("draw_event", measure)
+    try:
+        fig.savefig(io.BytesIO(), format=fmt, dpi=dpi)
+    finally:
+        fig.canvas.mpl_disconnect(cid)
     return found

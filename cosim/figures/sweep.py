@@ -175,24 +175,32 @@ def write_plots(rows: Sequence[dict], swept: Sequence[str], out_dir, format: str
 
 
 def alpha_figure(studies: Sequence[dict], rows: Sequence[dict] = ()):
+    """The alpha studies' figure (see :func:`alpha_plot`). Each study has two colours of
+    `figures.OKABE_ITO`: one for its mean, its spread and its paired difference (a line and
+    a band), the other for its optimum and that optimum's 95 % interval, hatched as well,
+    so that no two shaded areas of a panel look alike, for colour-blind eyes too."""
     fig = figures.new_figure(8.5, 8.0)
     ax, bx = fig.subplots(2, 1, sharex=True)
+    palette = figures.OKABE_ITO
     for k, st in enumerate(studies):
         a = np.asarray(st["alphas"])
         mean, std = np.asarray(st["mean"]), np.asarray(st["std"])
-        color = f"C{k}"
+        color = palette[(2 * k) % len(palette)]
+        best = palette[(2 * k + 1) % len(palette)]
         tag = f" ({k + 1})" if len(studies) > 1 else ""
         ax.plot(a, mean, "-o", ms=3, color=color,
                 label=f"mean over {len(st['seeds'])} seeds{tag}")
-        ax.fill_between(a, mean - std, mean + std, color=color, alpha=0.12,
+        ax.fill_between(a, mean - std, mean + std, color=color, alpha=0.25, linewidth=0,
                         label="± 1 std over the seeds")
         d, se = np.asarray(st["paired_diff_mean"]), np.asarray(st["paired_diff_se"])
         bx.plot(a, d, "-o", ms=3, color=color, label=f"paired difference{tag}")
-        bx.fill_between(a, d - se, d + se, color=color, alpha=0.2, label="± 1 standard error")
+        bx.fill_between(a, d - se, d + se, color=color, alpha=0.25, linewidth=0,
+                        label="± 1 standard error")
         for axis in (ax, bx):
-            axis.axvspan(st["ci95"][0], st["ci95"][1], color=color, alpha=0.08,
+            axis.axvspan(st["ci95"][0], st["ci95"][1], facecolor=best, alpha=0.15,
+                         edgecolor=best, hatch="//", linewidth=0,
                          label="95 % interval of the optimum" if axis is ax else None)
-            axis.axvline(st["best_alpha"], color=color, ls="--", lw=1,
+            axis.axvline(st["best_alpha"], color=best, ls="--", lw=1.2,
                          label=f"optimum alpha = {st['best_alpha']:.2f}" if axis is ax
                          else None)
     for axis in (ax, bx):
