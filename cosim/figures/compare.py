@@ -229,26 +229,33 @@ def psd_figure(result, max_hz: float = PSD_MAX_HZ, paper_hz: float = PAPER_PSD_M
     return fig
 
 
+def draw_figures(result, variables=None, zoom=None, dpi: float = figures.DPI) -> dict:
+    """``{name: Figure}`` of the time histories (:data:`HISTORIES`) and Fig. 9, as
+    :func:`write_figures` writes them; ``variables``: ``{name: Variable}`` of the FMUs, for
+    the units (default: read from the system that ``result.settings["system"]`` names)."""
+    if variables is None:
+        system = (getattr(result, "settings", None) or {}).get("system")
+        variables = system_variables(system) if isinstance(system, str) else {}
+    out = {}
+    for name, (signals, captions, title) in HISTORIES.items():
+        labels = [figures.axis_label(caption, unit_of(variables, signal, unit))
+                  for signal, (caption, unit) in zip(signals, captions)]
+        out[name] = time_history_figure(result, signals, labels, title, zoom=zoom, dpi=dpi)
+    out["fig9_psd"] = psd_figure(result, variables=variables)
+    return out
+
+
 def write_figures(result, out_dir: Path, format: str = "png", dpi: float = figures.DPI,
                   zoom=None, variables=None) -> dict:
     """Every figure into ``out_dir``; returns ``{name: path}`` (the report links them).
     ``format``: "png", "svg" or "pdf"; ``dpi``: resolution [dots per inch]; ``zoom``:
     ``(t0, t1)`` [s] of the time histories' zoom window (default: around the largest
-    passive excursion); ``variables``: ``{name: Variable}`` of the FMUs, for the units
-    (default: read from the system ``result.settings["system"]`` names)."""
+    passive excursion); ``variables``: see :func:`draw_figures`."""
     out_dir = Path(out_dir)
     fmt = figures.check_format(format)
-    if variables is None:
-        system = (getattr(result, "settings", None) or {}).get("system")
-        variables = system_variables(system) if isinstance(system, str) else {}
     paths = {}
-    for name, (signals, captions, title) in HISTORIES.items():
-        labels = [figures.axis_label(caption, unit_of(variables, signal, unit))
-                  for signal, (caption, unit) in zip(signals, captions)]
-        fig = time_history_figure(result, signals, labels, title, zoom=zoom, dpi=dpi)
+    for name, fig in draw_figures(result, variables, zoom, dpi).items():
         paths[name] = figures.save(fig, out_dir / name, fmt, dpi)
-    paths["fig9_psd"] = figures.save(psd_figure(result, variables=variables),
-                                     out_dir / "fig9_psd", fmt, dpi)
     from cosim.figures.damper_loops import write_loops
     paths["fig3_damper_loops"] = write_loops(out_dir, format=fmt, dpi=dpi)["figure"]
     return paths

@@ -1,18 +1,28 @@
-"""The figures (cosim.figures.compare, cosim.figures.sweep, cosim.figures.damper_loops, cosim.figures.style)
-rendered from small synthetic data: no two texts overlap as matplotlib lays them out, the
-format and dpi arguments work, and pyplot's global state is left alone."""
+"""The figures (cosim.figures.compare, sweep, damper_loops, run, signals, inverse, style)
+rendered from small synthetic data: every figure a command writes, in each format it writes,
+has no two texts that overlap and none clipped at its edge, as that format's renderer lays
+them out; axis labels carry the FMUs' units typeset; series that share a panel stay apart
+for colour-blind readers; the format and dpi arguments work, and pyplot's global state is
+left alone."""
 import struct
 
 import matplotlib
 import numpy as np
 import pytest
 
+from controller_fmu.suspension_controller import OUTPUTS as CONTROLLER_OUTPUTS
 from cosim.figures import compare as compare_plots
 from cosim.figures import damper_loops
+from cosim.figures import inverse as inverse_plots
+from cosim.figures import run as run_plots
+from cosim.figures import signals
 from cosim.figures import style as figures
 from cosim.figures import sweep as sweep_plots
 from cosim.studies.compare import CompareResult
+from cosim.studies.inverse import DISCRETE, FULL, paper_targets, point_targets
 from damper_fmu import physics
+from plot_helpers import min_distance, on_white
+from vehicle_fmu.vehicle_plant import OUTPUTS as VEHICLE_OUTPUTS
 
 CONTROLLERS = ("passive", "skyhook", "combined")
 EXAMPLE = ("vehicle.a_g", "vehicle.z_g", "vehicle.theta", "vehicle.phi", "vehicle.alpha_theta",
@@ -74,28 +84,120 @@ def _loops():
             for i in (0.0, 0.25, 0.5, 0.75, 1.0)}
 
 
+def _variables():
+    """What the car's FMUs say of their outputs, from their own variable tables (the
+    source their model descriptions are written from)."""
+    out = {f"vehicle.{v.name}": signals.Variable(v.unit, v.description)
+           for v in VEHICLE_OUTPUTS}
+    out.update({f"controller.{v.name}": signals.Variable(v.unit, v.description)
+                for v in CONTROLLER_OUTPUTS})
+    return out
+
+
+#: Amplitudes of a class D road run (mr-cosim run --duration 2: a_g within 2 m/s²,
+#: the tyre load within 6 kN), so that the tick labels are as wide as a real run's.
+RUN_AMPLITUDES = {"vehicle.a_g": 2.0, "vehicle.alpha_theta": 2.0, "vehicle.alpha_phi": 4.0,
+                  "vehicle.theta": 0.008, "vehicle.phi": 0.06, "vehicle.defl_FR": 0.04,
+                  "vehicle.tyre_load_dyn_FR": 6000.0}
+
+
+def _run_data(duration=2.0, step=0.001, envelope=False):
+    """A run's recorded signals as mr-cosim run has them: every sample (``data()``) or the
+    min/max per bin (``display``, ``envelope=True``)."""
+    rng = np.random.default_rng(2)
+    n = int(round(duration / step)) + 1
+    t = np.arange(n) * step
+    data = {"time": t}
+    for _, _, names in run_plots.PANELS:
+        for k, name in enumerate(names):
+            if name.startswith("controller.I_cmd"):
+                data[name] = np.clip(np.round(rng.uniform(-0.3, 1.3, n) * 4) / 4, 0, 1)
+            else:
+                data[name] = RUN_AMPLITUDES[name] * np.sin(2 * np.pi * (1.3 + k) * t
+                                                           + rng.uniform(0, 6))
+    if envelope:
+        bins = 1500
+        stride = -(-n // bins)
+        starts = np.arange(0, n, stride)
+        out = {"time": t[starts]}
+        for name, y in data.items():
+            if name != "time":
+                out[name] = (np.minimum.reduceat(y, starts), np.maximum.reduceat(y, starts))
+        return out
+    return data
+
+
+def _inverse_doc(offs=(800.0,), ons=(3000.0,), lags=(0.01,), observers=(True,)):
+    """An inverse study's JSON document shaped like cosim.studies.inverse's: a point per
+    grid node, each target's [mean, std] per band; one node by default (a study of a
+    single point, whose figure clipped its title)."""
+    targets = [{"name": t["name"], "paper": t["paper"]} for t in paper_targets()]
+    grid = {"c_eq_off": list(offs), "c_eq_on": list(ons), "time_constant": list(lags),
+            "use_observer": list(observers), "road_mode": ["delayed"]}
+    points = []
+    for lag in lags:
+        for obs in observers:
+            for off in offs:
+                for on in ons:
+                    r = [[10.0 + on / 1000 - off / 500 + k, 2.0] for k in range(len(targets))]
+                    points.append({"point": [lag, obs, "delayed", off, on], "full": {"r": r},
+                                   "below 3 Hz": {"r": [[m + 5, sd] for m, sd in r]}})
+    return {"settings": {"grid": grid, "bands": [FULL, "below 3 Hz"], "seeds": [1, 2, 3]},
+            "targets": targets, "points": points}
+
+
+def _plot_results():
+    """Two runs' results as mr-cosim plot reads them, with their FMUs' words."""
+    data = _run_data(duration=1.0)
+    out = []
+    for scenario in ("passive", "combined"):
+        settings = {"scenario": scenario, "step": 0.001,
+                    "inputs": {"seed": 1, "road_class": "D", "speed": 40 / 3.6}}
+        out.append(signals.Result(scenario, scenario, data, {}, settings, None, _variables()))
+    return out
+
+
 def _every_figure():
     result = _compare_result()
     rows = _sweep_rows()
     study = _study()
-    out = {
-        "fig6": compare_plots.time_history_figure(
-            result, ["vehicle.a_g", "vehicle.z_g"],
-            ["(a) heave acceleration [m/s²]", "(b) heave displacement [m]"],
-            "Fig. 6: body centre, vertical"),
-        "fig7": compare_plots.time_history_figure(result, ["vehicle.theta"],
-                                                  ["pitch angle [rad]"], "Fig. 7: pitch angle"),
-        "right_front": compare_plots.time_history_figure(
-            result, ["vehicle.defl_FR", "vehicle.tyre_load_dyn_FR"],
-            ["suspension travel [m]", "dynamic tyre load [N]"],
-            "Sec. V.B: right front suspension travel and dynamic tyre load"),
-        "fig9": compare_plots.psd_figure(result),
+    out = {f"compare {name}": fig
+           for name, fig in compare_plots.draw_figures(result, _variables()).items()}
+    out.update({
         "fig3": damper_loops.loops_figure(_loops()),
         "metric_vs_alpha": sweep_plots.metric_vs_parameter_figure(rows, "controller.alpha"),
         "boxplots": sweep_plots.boxplots_figure(rows),
         "alpha_study": sweep_plots.alpha_figure([study], rows),
-    }
+        "alpha_study_two": sweep_plots.alpha_figure([study, _study()], rows),
+        "signals": run_plots.run_figure(_run_data(envelope=True),
+                                        "combined, ISO 8608 class D, 40 km/h, seed 1, "
+                                        "step 0.001 s", _variables()),
+        "signals_every_sample": run_plots.run_figure(_run_data(), "passive"),
+        "plot": signals.figure(_plot_results()[:1]),
+        "plot_overlay": signals.figure(_plot_results(), ["vehicle.a_g", "vehicle.defl_FR"]),
+        "inverse_full_one_point": inverse_plots.band_figure(_inverse_doc(), FULL, DISCRETE,
+                                                            point_targets),
+        "inverse_band_one_point": inverse_plots.band_figure(_inverse_doc(), "below 3 Hz",
+                                                            DISCRETE, point_targets),
+        "inverse_grid": inverse_plots.band_figure(
+            _inverse_doc((600.0, 800.0, 1000.0), (2000.0, 3000.0, 4000.0), (0.0, 0.01),
+                         (True, False)), "below 3 Hz", DISCRETE, point_targets),
+    })
+    # the names the tests below use
+    out["fig6"] = out["compare fig6_body_vertical"]
+    out["fig7"] = out["compare fig7_pitch_angle"]
+    out["right_front"] = out["compare right_front_travel_tyre_load"]
+    out["fig9"] = out["compare fig9_psd"]
     return out
+
+
+#: Every figure any command writes: mr-cosim compare's (and damper-loops'), sweep's and the
+#: alpha study's, run's signals.png, plot's, inverse's.
+EVERY = ["compare fig6_body_vertical", "compare fig7_pitch_angle", "compare fig8_roll_angle",
+         "compare right_front_travel_tyre_load", "compare fig9_psd", "fig3", "metric_vs_alpha",
+         "boxplots", "alpha_study", "alpha_study_two", "signals", "signals_every_sample",
+         "plot", "plot_overlay", "inverse_full_one_point", "inverse_band_one_point",
+         "inverse_grid"]
 
 
 @pytest.fixture(scope="module")
@@ -103,10 +205,31 @@ def every_figure():
     return _every_figure()
 
 
-@pytest.mark.parametrize("name", ["fig6", "fig7", "right_front", "fig9", "fig3",
-                                  "metric_vs_alpha", "boxplots", "alpha_study"])
-def test_no_two_texts_overlap(every_figure, name):
-    assert figures.text_overlaps(every_figure[name]) == []
+#: The formats the commands write: PNG in the fast lane, the vector ones in the full suite.
+FORMATS = ["png", pytest.param("svg", marks=pytest.mark.slow),
+           pytest.param("pdf", marks=pytest.mark.slow)]
+
+
+@pytest.mark.parametrize("fmt", FORMATS)
+@pytest.mark.parametrize("name", EVERY)
+def test_no_two_texts_overlap_and_none_is_clipped(every_figure, name, fmt):
+    assert figures.text_overlaps(every_figure[name], format=fmt) == []
+
+
+@pytest.mark.parametrize("fmt", FORMATS)
+def test_the_overlap_check_finds_what_the_issue_saw(fmt):
+    # signals.png: a y label taller than its panel runs into the next panel's; a figure of
+    # one inverse point: a title wider than the figure is clipped at both ends
+    fig = figures.new_figure(10.0, 3.0)
+    top, bottom = fig.subplots(2, 1, sharex=True)
+    top.set_ylabel("pitch / roll acceleration [rad/s^2]", fontsize=8)
+    bottom.set_ylabel("right front: suspension deflection [m]", fontsize=8)
+    assert ("axes 0 y label", "axes 1 y label") in figures.text_overlaps(fig, format=fmt)
+    fig = figures.new_figure(2.9, 3.0)
+    fig.subplots()
+    fig.suptitle("An exploration, below 3 Hz: reduction against passive [%], mean over 3 "
+                 "seeds ± std shaded; the paper's value dashed", fontsize=8)
+    assert ("suptitle", "figure edge") in figures.text_overlaps(fig, format=fmt)
 
 
 def test_the_overlap_check_finds_overlaps():
@@ -122,6 +245,109 @@ def test_the_overlap_check_finds_overlaps():
     ax.set_title("a title")
     ax.text(0.5, 1.03, "a text on the title", transform=ax.transAxes, ha="center")
     assert ("axes 0 title", "axes 0 text") in figures.text_overlaps(fig)
+
+
+@pytest.mark.parametrize("unit, typeset", [
+    # SI Brochure (9th ed., 2019) 5.4.3 and 5.4.6: exponents raised, the product of units
+    # with a middle dot (or a space), the quotient with a solidus
+    ("m/s2", "m/s²"), ("m/s^2", "m/s²"), ("m/s**2", "m/s²"), ("rad/s2", "rad/s²"),
+    ("rad/s^2", "rad/s²"), ("N*s/m", "N·s/m"), ("N.s/m", "N·s/m"), ("N s/m", "N·s/m"),
+    ("N·s/m", "N·s/m"), ("(m/s^2)^2/Hz", "(m/s²)²/Hz"), ("(rad/s2)2/Hz", "(rad/s²)²/Hz"),
+    ("kg.m2", "kg·m²"), ("s-1", "s⁻¹"), ("m^-1", "m⁻¹"), ("m", "m"), ("1/s", "1/s"),
+    ("Hz", "Hz"), ("", ""), (None, ""),
+])
+def test_units_are_typeset(unit, typeset):
+    assert figures.unit_text(unit) == typeset
+
+
+def test_axis_labels():
+    assert figures.axis_label("a_g", "m/s2") == "a_g [m/s²]"
+    assert figures.axis_label("", "N*s/m") == "[N·s/m]"
+    assert figures.axis_label("ratio", "") == "ratio [1]"  # a number, no unit
+    assert figures.axis_label("", None) == "unit unknown"
+    assert figures.plain_description("Body heave acceleration [m/s2]") == \
+        "Body heave acceleration"
+
+
+def _described(name):
+    """The description the car's FMU source gives ``name`` (vehicle.X, controller.X)."""
+    element, var = name.split(".", 1)
+    table = VEHICLE_OUTPUTS if element == "vehicle" else CONTROLLER_OUTPUTS
+    return next(v.description for v in table if v.name == var)
+
+
+def test_signals_png_says_the_fmus_descriptions_and_units(every_figure):
+    fig = every_figure["signals"]
+    titles = [ax.get_title(loc="left") for ax in fig.axes]
+    assert titles == [_described("vehicle.a_g"), "body pitch and roll acceleration",
+                      "body pitch and roll angle", _described("vehicle.defl_FR"),
+                      _described("vehicle.tyre_load_dyn_FR"), "commanded coil current"]
+    assert titles[0] == "Body heave acceleration at the centre of gravity"
+    assert [ax.get_ylabel() for ax in fig.axes] == [
+        "a_g [m/s²]", "[rad/s²]", "[rad]", "defl_FR [m]", "tyre_load_dyn_FR [N]", "[A]"]
+    legend = [t.get_text() for t in fig.axes[1].get_legend().get_texts()]
+    assert legend == [f"{_described('vehicle.alpha_theta')} (alpha_theta)",
+                      f"{_described('vehicle.alpha_phi')} (alpha_phi)"]
+    assert fig.axes[-1].get_xlabel() == "time [s]"
+    # without the FMUs: the panels' quantities, the units still typeset
+    plain = every_figure["signals_every_sample"]
+    assert plain.axes[0].get_title(loc="left") == "body heave acceleration"
+    assert plain.axes[0].get_ylabel() == "a_g [m/s²]"
+
+
+def test_compare_takes_the_units_the_fmus_declare(every_figure):
+    fig6 = every_figure["compare fig6_body_vertical"]
+    assert fig6.axes[0].get_ylabel() == "(a) heave acceleration [m/s²]"
+    assert [ax.get_ylabel() for ax in every_figure["fig9"].axes[:3]] == \
+        ["PSD [(m/s²)²/Hz]", "PSD [(rad/s²)²/Hz]", "PSD [(rad/s²)²/Hz]"]
+    # a unit of another FMU is the one drawn
+    other = {"vehicle.a_g": signals.Variable("g", "heave acceleration in g")}
+    drawn = compare_plots.draw_figures(_compare_result(duration=1.0), other)
+    assert drawn["fig6_body_vertical"].axes[0].get_ylabel() == "(a) heave acceleration [g]"
+    assert drawn["fig9_psd"].axes[0].get_ylabel() == "PSD [(g)²/Hz]"
+
+
+def _lines(ax):
+    return [ln for ln in ax.lines if len(ln.get_xdata()) > 2]
+
+
+#: The smallest colour difference (CIE76 ΔE*ab) of two series in one panel, for normal
+#: vision and the three dichromacies: about 2.3 is just noticeable, 10 is told apart at a
+#: glance (the old alpha study's two pale blues: 2.4).
+APART = 10.0
+
+
+def test_series_that_share_a_panel_stay_apart_for_colour_blind_readers(every_figure):
+    from matplotlib.colors import to_rgba
+    for name in ("signals", "signals_every_sample"):
+        for ax in every_figure[name].axes:
+            artists = _lines(ax) + list(ax.collections)
+            if len(artists) < 2:
+                continue
+            colours = [on_white(a.get_color() if hasattr(a, "get_ydata") else
+                                to_rgba(a.get_edgecolor()[0])) for a in artists]
+            assert min_distance(colours)[0] > APART, (name, ax.get_title(loc="left"))
+            styles = [a.get_linestyle() if hasattr(a, "get_ydata") else
+                      str(a.get_linestyle()[0]) for a in artists]
+            assert len(set(styles)) == len(styles)  # apart in grey print too
+    zoom = every_figure["fig6"].axes[1]  # compare: every controller's samples as lines
+    assert min_distance([on_white(ln.get_color()) for ln in _lines(zoom)])[0] > APART
+    for ax in every_figure["plot_overlay"].axes:
+        assert min_distance([on_white(ln.get_color()) for ln in _lines(ax)])[0] > APART
+
+
+def test_the_alpha_studys_shaded_areas_are_apart(every_figure):
+    # the spread over the seeds and the optimum's interval used to be two pale blues
+    for ax in every_figure["alpha_study"].axes:
+        shades = [c.get_facecolor()[0] for c in ax.collections] + \
+            [p.get_facecolor() for p in ax.patches]
+        assert len(shades) == 2
+        distance, vision, _, _ = min_distance([on_white(c) for c in shades])
+        assert distance > APART, vision
+        assert any(p.get_hatch() for p in ax.patches)  # the interval hatched as well
+    for ax in every_figure["alpha_study_two"].axes:  # two studies: four lines apart
+        colours = [on_white(ln.get_color()) for ln in ax.lines if len(ln.get_xdata()) > 2]
+        assert len(colours) == 2 and min_distance(colours)[0] > APART
 
 
 def _axes_boxes(fig):
