@@ -95,3 +95,35 @@ def min_distance(colours) -> tuple:
                 d = colour_distance(colours[i], colours[j], vision)
                 best = min(best, (d, vision, i, j))
     return best
+
+
+def description_only_fmu(path, variables) -> str:
+    """An FMU file that holds only a modelDescription.xml (FMI 2.0) declaring
+    ``variables``: ``[(name, unit or None, description)]``, each a Real output; enough for
+    a reader of model descriptions (fmpy's read_model_description), nothing to run."""
+    import zipfile
+    units = sorted({u for _, u, _ in variables if u})
+    unit_defs = "".join(f'<Unit name="{u}"/>' for u in units)
+    svs = []
+    outputs = []
+    for k, (name, unit, text) in enumerate(variables, start=1):
+        attr = f' unit="{unit}"' if unit else ""
+        svs.append(f'<ScalarVariable name="{name}" valueReference="{k}" causality="output" '
+                   f'variability="continuous" description="{text}"><Real{attr}/>'
+                   "</ScalarVariable>")
+        outputs.append(f'<Unknown index="{k}"/>')
+    xml = ('<?xml version="1.0" encoding="UTF-8"?>\n'
+           '<fmiModelDescription fmiVersion="2.0" modelName="Sine" guid="{00000000-0000-0000'
+           '-0000-000000000001}" numberOfEventIndicators="0">'
+           '<CoSimulation modelIdentifier="Sine"/>'
+           f"<UnitDefinitions>{unit_defs}</UnitDefinitions>" if units else "")
+    if not units:
+        xml = ('<?xml version="1.0" encoding="UTF-8"?>\n'
+               '<fmiModelDescription fmiVersion="2.0" modelName="Sine" guid="{00000000-0000-'
+               '0000-0000-000000000001}" numberOfEventIndicators="0">'
+               '<CoSimulation modelIdentifier="Sine"/>')
+    xml += (f"<ModelVariables>{''.join(svs)}</ModelVariables><ModelStructure><Outputs>"
+            f"{''.join(outputs)}</Outputs></ModelStructure></fmiModelDescription>")
+    with zipfile.ZipFile(path, "w") as zf:
+        zf.writestr("modelDescription.xml", xml)
+    return str(path)

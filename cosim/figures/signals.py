@@ -368,18 +368,20 @@ def styles(results) -> list:
 
 
 def _unit_label(results, signal: str) -> str:
-    """The y axis: the unit of ``signal`` typeset (`figures.axis_label`): what the FMUs
-    declare, else what the run recorded; ``unit unknown`` where neither says; units that
-    differ between the RESULTs side by side."""
-    units = []
+    """The y axis: the unit of ``signal`` typeset (`figures.unit_text`): what the FMUs
+    declare, else what the run recorded; ``no unit declared`` where the FMU (or the run)
+    knows the variable but gives it none, ``unit unknown`` where nothing describes it;
+    units that differ between the RESULTs side by side."""
+    units, known = [], False
     for r in results:
         var = lookup(r.variables, signal)
-        unit = var.unit if var is not None and var.unit is not None else r.units.get(signal)
-        if unit is not None and (unit or var is not None or signal in r.units):
-            units.append(figures.unit_text(unit) or "1")
+        unit = var.unit if var is not None and var.unit else r.units.get(signal)
+        known = known or var is not None or signal in r.units
+        if unit:
+            units.append(figures.unit_text(unit))
     units = list(dict.fromkeys(units))
     if not units:
-        return "unit unknown"
+        return "no unit declared" if known else "unit unknown"
     return "[" + " | ".join(units) + "]"
 
 

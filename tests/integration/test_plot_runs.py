@@ -12,6 +12,8 @@ from cosim.cli.main import main
 from plot_helpers import drawn_lines, error_line, sine_csv
 
 DURATION = 0.5
+#: The units the vehicle FMU declares, as they are typeset (SI Brochure 5.4.3).
+TYPESET = {"m/s2": "m/s²", "rad/s2": "rad/s²", "m": "m", "rad": "rad"}
 
 
 @pytest.fixture(scope="module")
@@ -36,13 +38,18 @@ def test_a_run_folder_is_drawn_with_units_title_and_its_values(runs, fmu_dir):
     expected = read_csv(str(runs["passive"] / "timeseries.csv"))  # fmpy's reader
     md = read_model_description(str(fmu_dir / "VehiclePlant.fmu"))
     unit = {v.name: v.unit for v in md.modelVariables}
-    assert [ax.get_title() for ax in fig.axes] == list(signals.BODY_SIGNALS)
+    # the model description's words, without the "[unit]" the build appends to them
+    words = {v.name: v.description.rsplit(" [", 1)[0] for v in md.modelVariables}
+    assert [ax.get_title() for ax in fig.axes] == [
+        f"{words[s.split('.', 1)[1]]} ({s})" for s in signals.BODY_SIGNALS]
+    assert fig.axes[0].get_title() == \
+        "Body heave acceleration at the centre of gravity (vehicle.a_g)"
     for ax, signal in zip(fig.axes, signals.BODY_SIGNALS):
         (line,) = drawn_lines(ax)  # 501 samples: drawn as they are
         assert np.array_equal(line.get_xdata(), expected["time"])
         assert np.array_equal(line.get_ydata(), expected[signal])
-        assert ax.get_ylabel() == f"[{unit[signal.split('.', 1)[1]]}]"
-    assert fig.axes[0].get_ylabel() == "[m/s2]"  # the vehicle FMU's declared unit
+        assert ax.get_ylabel() == "[" + TYPESET[unit[signal.split('.', 1)[1]]] + "]"
+    assert fig.axes[0].get_ylabel() == "[m/s²]"  # the vehicle FMU's m/s2, typeset
     title = fig._suptitle.get_text()
     assert title.startswith("passive damper (1800 N·s/m): passive")
     assert "seed 1 · ISO 8608 class D road, 40 km/h · step 1 ms" in title
@@ -93,6 +100,8 @@ def test_cli_overlay_default_out_and_a_run_result_from_python(runs, capsys, syst
     result = run(system_ssp, scenario="skyhook", road=None, duration=0.2, progress=False)
     fig = signals.plot(result, ["vehicle.defl_FR"])
     assert fig.axes[0].get_ylabel() == "[m]"
+    assert fig.axes[0].get_title().endswith(" suspension deflection z_s - z_us, positive in "
+                                            "extension (vehicle.defl_FR)")
     assert np.array_equal(drawn_lines(fig.axes[0])[0].get_ydata(), result.data()["vehicle.defl_FR"])
     assert "flat road" in fig._suptitle.get_text()
 
@@ -104,3 +113,29 @@ def test_a_signal_missing_from_one_of_two_runs_names_that_run(runs, tmp_path, ca
     assert f"{path} has no signal 'vehicle.a_g'" in err
     err = error_line(capsys, [str(runs["passive"]), str(path)])
     assert "the RESULTs share no signal" in err
+
+
+@pytest.mark.fmu
+@pytest.mark.parametrize("fmt", ["png", "svg", "pdf"])
+def test_signals_figure_of_a_run_reads_the_fmus_and_no_text_overlaps(system_ssp, fmu_dir, fmt,
+                                                                     tmp_path, capsys):
+    """mr-cosim run's signals.png (and .svg, .pdf) of a real run: the issue saw the y labels
+    of panels 1-2 and 4-5 overlap; each panel is titled by the FMU's words."""
+    from fmpy import read_model_description
+
+    from cosim.figures.run import run_figure
+    out = tmp_path / "run"
+    assert main(["run", "--system", str(system_ssp), "--scenario", "combined", "--duration",
+                 "0.5", "--format", fmt, "--out", str(out)]) == 0
+    capsys.readouterr()
+    assert (out / f"signals.{fmt}").stat().st_size > 10_000
+    md = read_model_description(str(fmu_dir / "VehiclePlant.fmu"))
+    words = {v.name: v.description.rsplit(" [", 1)[0] for v in md.modelVariables}
+    data = read_csv(str(out / "timeseries.csv"))
+    fig = run_figure({n: data[n] for n in data.dtype.names}, "combined",
+                     signals.system_variables(str(system_ssp)))
+    assert fig.axes[0].get_title(loc="left") == words["a_g"]
+    assert fig.axes[0].get_ylabel() == "a_g [m/s²]"
+    assert fig.axes[1].get_ylabel() == "[rad/s²]"
+    assert figures.text_overlaps(fig, format=fmt) == []
+

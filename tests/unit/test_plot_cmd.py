@@ -18,7 +18,7 @@ from cosim.figures import style as figures
 from cosim.cli import plot as plot_cmd
 from cosim.figures import signals
 from cosim.cli.main import main
-from plot_helpers import drawn_lines, error_line, sine_csv, structured
+from plot_helpers import description_only_fmu, drawn_lines, error_line, sine_csv, structured
 
 
 
@@ -201,3 +201,44 @@ def test_python_api_checks_the_same_things(tmp_path):
     assert signals.plot(path, out=tmp_path / "a.svg") == tmp_path / "a.svg"
     with pytest.raises(FileNotFoundError):
         signals.plot(Path(tmp_path / "none.csv"))
+
+
+# ----------------------------------------------------------------- --fmu: the FMU's words
+def test_fmu_gives_an_outside_csvs_units_and_descriptions(tmp_path, capsys):
+    path, cols = sine_csv(tmp_path / "sine.csv")
+    fmu = description_only_fmu(tmp_path / "Sine.fmu", [
+        ("x", "m/s2", "Acceleration of the mass [m/s2]"),
+        ("der(x)", "N.s/m", "Damping rate")])
+    fig = signals.plot(path, fmus=[fmu])
+    assert [ax.get_title() for ax in fig.axes] == ["Acceleration of the mass (x)",
+                                                  "Damping rate (der(x))"]
+    assert [ax.get_ylabel() for ax in fig.axes] == ["[m/s²]", "[N·s/m]"]
+    assert figures.text_overlaps(fig) == []
+    # the command: --fmu, repeatable; a CSV of instance.variable names matches by variable
+    other = description_only_fmu(tmp_path / "Other.fmu", [("y", "rad/s^2", "Pitch rate")])
+    csv, _ = sine_csv(tmp_path / "inst.csv", extra={"plant.y": np.zeros(1001)})
+    out = tmp_path / "inst.svg"
+    assert main(["plot", str(csv), "x", "plant.y", "--fmu", fmu, "--fmu", other,
+                 "--out", str(out)]) == 0
+    assert capsys.readouterr().out == f"wrote {out}\n"
+    fig = signals.plot(csv, ["x", "plant.y"], fmus=[fmu, other])
+    assert [ax.get_ylabel() for ax in fig.axes] == ["[m/s²]", "[rad/s²]"]
+    assert fig.axes[1].get_title() == "Pitch rate (plant.y)"
+
+
+def test_fmu_without_a_unit_for_a_signal_says_it_declares_none(tmp_path):
+    path, _ = sine_csv(tmp_path / "sine.csv")
+    fmu = description_only_fmu(tmp_path / "Sine.fmu", [("x", None, "A ratio")])
+    fig = signals.plot(path, fmus=[fmu])
+    assert fig.axes[0].get_ylabel() == "no unit declared"  # the FMU knows x, gives none
+    assert fig.axes[1].get_ylabel() == "unit unknown"  # der(x): no FMU says
+
+
+def test_a_bad_fmu_is_named(tmp_path, capsys):
+    path, _ = sine_csv(tmp_path / "sine.csv", n=20)
+    err = error_line(capsys, [str(path), "--fmu", str(tmp_path / "none.fmu")])
+    assert f"--fmu {tmp_path / 'none.fmu'}: no such FMU file" in err
+    bad = tmp_path / "bad.fmu"
+    bad.write_bytes(b"not a zip")
+    err = error_line(capsys, [str(path), "--fmu", str(bad)])
+    assert f"--fmu {bad}: cannot read its modelDescription.xml" in err
