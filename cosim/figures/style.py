@@ -168,7 +168,10 @@ def save(fig, path, format=None, dpi: float = DPI) -> Path:
     # no tool version or date in the file: the same figure gives the same bytes
     metadata = {".png": {"Software": None}, ".svg": {"Date": None},
                 ".pdf": {"CreationDate": None}}[out.suffix]
-    fig.savefig(out, format=out.suffix[1:], dpi=dpi, metadata=metadata)
+    # and the SVG's element ids from a fixed salt instead of a random one
+    from matplotlib import rc_context
+    with rc_context({"svg.hashsalt": "mr-cosim"}):
+        fig.savefig(out, format=out.suffix[1:], dpi=dpi, metadata=metadata)
     return out
 
 

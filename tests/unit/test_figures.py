@@ -458,9 +458,23 @@ def test_every_writer_takes_format(tmp_path, fmt, magic):
                                             dpi=80)
     loops = damper_loops.write_loops(tmp_path / "loops", format=fmt, dpi=80)
     paths["loops"] = loops[fmt]
+    inverse = inverse_plots.write_figures(_inverse_doc(), tmp_path / "inverse", DISCRETE, FULL,
+                                          point_targets, format=fmt, dpi=80)
+    assert {p.name for p in inverse.values()} == {f"inverse_full.{fmt}", f"inverse_band.{fmt}"}
+    paths.update(inverse)
+    paths["signals"] = run_plots.plot_run(_run_data(envelope=True), tmp_path / f"signals.{fmt}",
+                                          dpi=80, variables=_variables())
     assert loops["figure"] == loops[fmt] and loops["csv"].exists()
     for path in paths.values():
         assert path.suffix == "." + fmt and path.read_bytes()[:len(magic)] == magic
+
+
+@pytest.mark.parametrize("fmt", FORMATS)
+def test_the_same_run_gives_the_same_figure_bytes(tmp_path, fmt):
+    # signals.svg used to carry the date it was written
+    a = run_plots.plot_run(_run_data(envelope=True), tmp_path / f"a.{fmt}", dpi=60)
+    b = run_plots.plot_run(_run_data(envelope=True), tmp_path / f"b.{fmt}", dpi=60)
+    assert a.read_bytes() == b.read_bytes()
 
 
 def test_dpi_sets_the_png_resolution(tmp_path):
