@@ -4,8 +4,9 @@ Time histories (Figs. 6-8 and the right-front travel and tyre load): per signal,
 run as each controller's min/max envelope at screen resolution (one band per controller,
 passive grey at the back, skyhook blue, combined vermillion on top), a zoom window beside
 it with every sample as lines (passive wide grey, skyhook dashed blue, combined thin
-vermillion: none hides another), and under both the paired difference combined minus skyhook on the same
-road, the only place where those two can be told apart over the whole run.
+vermillion: none hides another), and under both the paired difference combined minus
+skyhook on the same road, the only place where those two can be told apart over the whole
+run.
 
 The y axes carry the units the FMUs declare, typeset (`cosim.figures.style.unit_text`).
 Fig. 9: the PSDs on log axes to 25 Hz, units on the axes, with the paper's linear 0-5 Hz
