@@ -139,3 +139,28 @@ def test_signals_figure_of_a_run_reads_the_fmus_and_no_text_overlaps(system_ssp,
     assert fig.axes[1].get_ylabel() == "[rad/s²]"
     assert figures.text_overlaps(fig, format=fmt) == []
 
+
+
+@pytest.mark.fmu
+def test_an_fmpy_result_csv_gets_its_units_and_words_from_fmu(fmu_dir, tmp_path, capsys):
+    """The issue: on an fmpy CSV the axes said 'unit unknown'. fmpy simulates the vehicle
+    FMU alone and writes its CSV (bare variable names); --fmu names the FMU."""
+    from fmpy import read_model_description, simulate_fmu
+    from fmpy.util import write_csv
+    fmu = fmu_dir / "VehiclePlant.fmu"
+    result = simulate_fmu(str(fmu), stop_time=0.05, step_size=0.001,
+                          output=["a_g", "alpha_theta", "defl_FR"])
+    csv = tmp_path / "vehicle.csv"
+    write_csv(str(csv), result)
+    assert signals.plot(csv, ["a_g"]).axes[0].get_ylabel() == "unit unknown"  # no FMU named
+    out = tmp_path / "vehicle.png"
+    assert main(["plot", str(csv), "a_g", "alpha_theta", "defl_FR", "--fmu", str(fmu),
+                 "--out", str(out)]) == 0
+    assert capsys.readouterr().out == f"wrote {out}\n"
+    fig = signals.plot(csv, ["a_g", "alpha_theta", "defl_FR"], fmus=[fmu])
+    md = read_model_description(str(fmu))
+    words = {v.name: v.description.rsplit(" [", 1)[0] for v in md.modelVariables}
+    assert [ax.get_title() for ax in fig.axes] == [f"{words[n]} ({n})" for n in
+                                                  ("a_g", "alpha_theta", "defl_FR")]
+    assert [ax.get_ylabel() for ax in fig.axes] == ["[m/s²]", "[rad/s²]", "[m]"]
+    assert figures.text_overlaps(fig) == []
