@@ -99,10 +99,13 @@ def plain_description(description) -> str:
 
 
 def controller_style(name: str, index: int = 0) -> dict:
-    """Line keyword arguments for a controller (an unknown name gets a colour of its own)."""
+    """Line keyword arguments for a controller; an unknown name (the ``index``-th of the
+    figure's) gets a colour of :data:`_CYCLE` and a line style of :data:`LINESTYLES`, so
+    that two unknown ones in a row differ in colour and any two of four in line style."""
     if name in CONTROLLER_STYLES:
         return dict(CONTROLLER_STYLES[name])
-    return {"color": _CYCLE[index % len(_CYCLE)], "linestyle": "-", "linewidth": 1.0,
+    return {"color": _CYCLE[index % len(_CYCLE)],
+            "linestyle": LINESTYLES[index % len(LINESTYLES)], "linewidth": 1.0,
             "zorder": 3, "label": name}
 
 

@@ -530,3 +530,11 @@ def test_drawing_leaves_pyplot_alone(tmp_path, monkeypatch):
     finally:
         monkeypatch.undo()
         plt.switch_backend(old)
+
+
+def test_unknown_controllers_differ_from_each_other_and_from_the_named_ones():
+    named = [on_white(s["color"]) for s in figures.CONTROLLER_STYLES.values()]
+    assert min_distance(named)[0] > APART
+    unknown = [figures.controller_style(f"law{k}", k) for k in range(4)]
+    assert len({(s["color"], s["linestyle"]) for s in unknown}) == 4
+    assert min_distance(named + [on_white(s["color"]) for s in unknown[:2]])[0] > APART
