@@ -145,7 +145,9 @@ def _read_csv(path: Path) -> dict:
         raise UsageError(f"{path} is not a CSV file (its first line is not text)") from None
     except OSError as exc:
         raise UsageError(f"cannot read {path}: {exc.strerror or exc}") from None
-    names = [h.strip().strip('"') for h in head.decode().rstrip("\r\n").split(",")]
+    import csv
+    # the header as read_result_csv reads it: a quoted name may hold commas
+    names = [h.strip() for h in next(csv.reader([head.decode("utf-8-sig").rstrip("\r\n")]), [])]
     if not head.strip():
         raise UsageError(f"{path} is empty: a result CSV starts with a header line "
                          '"time","name",...')
