@@ -43,7 +43,8 @@ from pathlib import Path
 from typing import Dict, Optional, Tuple
 
 from cosim.car.constants import CORNERS
-from cosim.engine.ssp import FMU_TYPE, SSD_FILE_NAME, Component, Connection, System, check_system
+from cosim.engine.ssp import (FMU_TYPE, NAMESPACES, SSD_FILE_NAME, Component, Connection,
+                              System, check_system)
 from cosim.engine.lifecycle import replaced_whole
 from cosim.errors import SystemDescriptionError
 
@@ -191,9 +192,7 @@ DEFAULT_SCENARIO = "combined"
 
 # ----------------------------------------------------------------------------- writing
 
-_SSD = "http://ssp-standard.org/SSP1/SystemStructureDescription"
-_SSC = "http://ssp-standard.org/SSP1/SystemStructureCommon"
-_SSV = "http://ssp-standard.org/SSP1/SystemStructureParameterValues"
+_SSD, _SSC, _SSV = NAMESPACES["ssd"], NAMESPACES["ssc"], NAMESPACES["ssv"]  # the engine's
 _CONNECTOR_KINDS = ("input", "output", "parameter", "calculatedParameter")
 _ZIP_TIME = (1980, 1, 1, 0, 0, 0)  # fixed, so that equal content gives equal bytes
 
