@@ -35,7 +35,7 @@ import numpy as np
 from cosim.engine.algorithm import (ALGORITHMS, Route, SystemInputs, initialise, lagging_inputs,
                                     read_outputs, run_steps)
 from cosim.engine.core import check_core
-from cosim.engine.fmu import FmuSlave
+from cosim.engine.fmu import FmuSlave, free_slaves
 from cosim.engine.lifecycle import (OutputFolder, check_signals, deferred_signals,
                                     os_error_message, temporary_directory)
 from cosim.engine.limits import check_room
@@ -153,6 +153,13 @@ class Execution:
         must fit every connection of that component (each missing or mismatched variable
         is named); the parameter sets' values for that component are kept where the new
         FMU has a parameter of that name and dropped (logged) where it has not.
+    reuse : bool
+        Keep the FMUs loaded and instantiated between runs: after a run that ended (ok or
+        terminated by an FMU) its instances stay, and the next run starts each with
+        fmi2Reset (`cosim.engine.fmu.FmuSlave.reset`) before it sets that run's start
+        values; an interrupted run frees its instances (the next one makes fresh ones). An
+        FMU whose reset fails is freed and made afresh for every run after, said once in
+        the log. :meth:`close` frees what is kept. The results are a fresh instance's.
 
     Every bad value raises ``ValueError`` naming it, before the system is read; a system
     that cannot run raises :class:`cosim.errors.SystemDescriptionError` listing every
@@ -162,8 +169,16 @@ class Execution:
     def __init__(self, system, *, duration: float, step: float, t0: float = 0.0,
                  algorithm: str = "gauss-seidel", extrapolation: Optional[str] = None,
                  output_interval: Optional[float] = None, core: str = "auto",
-                 replace: Optional[dict] = None, fmi_log: bool = False):
+                 replace: Optional[dict] = None, fmi_log: bool = False,
+                 reuse: bool = False):
         self._called = _time.perf_counter()
+        self.reuse = bool(reuse)
+        # reuse: the instances kept (component -> FmuSlave) and their ``timed``, where the
+        # FMUs are extracted, the FMU paths whose reset failed (made afresh each run)
+        self._kept, self._kept_timed, self._unzipped, self._no_reset = {}, False, {}, set()
+        self._work: Optional[Path] = None
+        self._runs = 0
+        self.instantiated = 0  #: how many FMU instances this execution has made
         self.step = positive("step", step, "s")
         self.duration = positive("duration", duration, "s")
         if algorithm not in ALGORITHMS:
@@ -292,6 +307,9 @@ class Execution:
         or "interrupted"), the CSV ends at a whole row, every FMU is freed and every
         temporary folder removed. Everything else is refused before any FMU loads.
         """
+        if self._runs:  # a next run of this system: its time counts from here
+            self._called = _time.perf_counter()
+        self._runs += 1
         sysd, components = self.system, self.components
         applied, values_set = scenario_values(sysd, scenario)
         overrides = dict(parameters or {})
@@ -465,7 +483,7 @@ class Execution:
         started = _time.perf_counter()
         outcome = _Outcome()
         with contextlib.ExitStack() as stack:
-            slaves, routes = self._load(stack, names_order, bound, timed)
+            slaves, routes = self._load(stack, names_order, bound, timed, outcome)
             outcome.marks["loaded"] = _time.perf_counter()
             try:
                 check_signals("while the FMUs were loaded")
@@ -547,14 +565,31 @@ class Execution:
         return _Binding(index, sources, strings, record_cols, values, external, recorder,
                         csv_path, display_obs, observers, feed)
 
-    def _load(self, stack, names_order, bound: "_Binding", timed: bool):
+    def _load(self, stack, names_order, bound: "_Binding", timed: bool, outcome: "_Outcome"):
         """The load phase: ``(slaves, routes)``; each FMU file extracted once into a
         temporary folder (its instances share it), each slave instantiated and freed when
-        ``stack`` closes, and routed (`_routes`)."""
+        ``stack`` closes, and routed (`_routes`). With ``reuse``: the folder lives as long
+        as this execution, the instances kept from the run before are reset
+        (`_reset`), and when ``stack`` closes they are kept again or freed (`_keep`)."""
         sysd, components, mds = self.system, self.components, self.model_descriptions
-        work = stack.enter_context(temporary_directory("run"))
-        slaves, unzipped = {}, {}
+        slaves: dict = {}
+        if self.reuse:
+            if self._work is None:
+                self._work = self._stack.enter_context(temporary_directory("run"))
+                self._stack.callback(lambda: free_slaves(self._kept))  # before the folder
+            work, unzipped = self._work, self._unzipped
+            kept, self._kept = self._kept, {}
+            if timed != self._kept_timed:  # the timed calls are fixed at instantiation
+                kept = free_slaves(kept)
+            self._kept_timed = timed
+            stack.push(lambda *exc: self._keep(slaves, kept, outcome, exc[0] is None))
+        else:
+            work, unzipped, kept = stack.enter_context(temporary_directory("run")), {}, {}
         for name in names_order:
+            slave = kept.pop(name, None)
+            if slave is not None and self._reset(slave):
+                slaves[name] = slave
+                continue
             fmu = Path(components[name].fmu)
             if fmu not in unzipped:  # once per FMU file: its instances share it
                 from cosim.engine.archive import extract  # limits, refused entries
@@ -567,12 +602,40 @@ class Execution:
                                         kind="FMU")
             slave = FmuSlave(name, fmu, work, mds[name], timed=timed,
                              unzip_dir=unzipped[fmu], fmi_log=self.fmi_log)
-            stack.callback(slave.close)
+            if not self.reuse:
+                stack.callback(slave.close)
             slaves[name] = slave
+            self.instantiated += 1
         string_values = [b""] * len(bound.strings)
         routes = self._routes(names_order, slaves, bound.sources, bound.index, bound.strings,
                               string_values)
         return slaves, routes
+
+    def _reset(self, slave: FmuSlave) -> bool:
+        """fmi2Reset of a kept instance; False (the instance freed) if it fails, said once
+        per FMU file in the log, and the FMU then made afresh for every run."""
+        try:
+            slave.reset()
+            return True
+        except Exception as exc:  # a CosimError, or whatever a broken binary raises
+            if slave.path not in self._no_reset:
+                self._no_reset.add(slave.path)
+                log.warning("%s: %s cannot be reset between runs (%s); each run makes a "
+                            "fresh instance of it", slave.name, slave.path.name, exc)
+            free_slaves({slave.name: slave})
+            return False
+
+    def _keep(self, slaves: dict, left: dict, outcome: "_Outcome", ended: bool) -> None:
+        """After a run with ``reuse``: its instances kept for the next run (which resets
+        them: FMI 2.0 allows fmi2Reset after fmi2Error) unless the run was interrupted or
+        did not end (``ended`` False: an exception left the run) or an instance is fatal
+        or cannot reset; the rest freed, and whatever was kept but not used (``left``)."""
+        free_slaves(left)
+        ended = ended and "loaded" in outcome.marks and outcome.status != "interrupted"
+        keep = {n: s for n, s in slaves.items()
+                if ended and not s.fatal and s.path not in self._no_reset}
+        free_slaves({n: s for n, s in slaves.items() if n not in keep})
+        self._kept = keep
 
     def _initialise(self, names_order, slaves, routes, start_values, bound: "_Binding"):
         """The initialise phase: set-up, start values, initialization mode with the system

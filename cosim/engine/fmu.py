@@ -597,6 +597,29 @@ class FmuSlave:
             self._out_np[start:stop] = view if type_ == "Integer" else (view != 0)
         return self._out_np
 
+    # --- a next run on the same instance ------------------------------------------------
+    @property
+    def fatal(self) -> bool:
+        """Whether a call returned fmi2Fatal: the instance can only be freed."""
+        return self._state == "fatal"
+
+    def reset(self) -> None:
+        """fmi2Reset: the instance back in the state right after fmi2Instantiate (FMI 2.0.4
+        §2.1.6), for the next run of a reused system (`cosim.engine.execution.Execution`
+        with ``reuse``); its log tail and error count start again. A failure raises
+        :class:`CosimError` (the caller then frees it and makes a fresh instance)."""
+        if self._state in ("loaded", "freed", "fatal"):
+            raise CosimError(self.name, "fmi2Reset", 3, self.time,
+                             f"the instance is {self._state}")
+        self.log_tail.clear()
+        self.errors_logged = 0
+        self._check(self._dll.fmi2Reset(self._c), "fmi2Reset")
+        if self.errors_logged:  # a reset that says fmi2OK but logged an error failed
+            raise CosimError(self.name, "fmi2Reset", 3, self.time,
+                             " | ".join(m for s, m in self.log_tail if s >= 3))
+        self._state = "instantiated"
+        self.time = 0.0
+
     # --- the end ---------------------------------------------------------------------
     def close(self) -> None:
         """Terminate (an instance that reached the stepping state: FMI 2.0.4, 4.2.4 allows
@@ -619,3 +642,14 @@ class FmuSlave:
             self._callbacks.close()
             if self._own_unzip:
                 shutil.rmtree(self.unzip, ignore_errors=True)
+
+
+def free_slaves(slaves: dict) -> dict:
+    """Free every slave of ``slaves`` (``{name: FmuSlave}``), each one even if another
+    fails; returns ``{}``."""
+    for slave in slaves.values():
+        try:
+            slave.close()
+        except Exception:  # pragma: no cover - the others must still be freed
+            log.exception("%s: freeing the instance failed", slave.name)
+    return {}

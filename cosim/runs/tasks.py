@@ -10,9 +10,17 @@ also the body's RMS metrics below that frequency (`cosim.car.metrics.band_metric
 dropped (memory stays that of one run); ``log`` (the
 master's warnings, at most five, and their count) and ``worker`` (its address, or
 "local") from `task`.
+
+A process keeps the systems it ran (`executions`): each SSP read and checked once, its FMUs
+loaded once and reset between runs (`cosim.engine.execution.Execution` with ``reuse``),
+one per SSP file as it is (its path, size and modification time: a rebuilt SSP is read
+again) and run settings (duration, step, algorithm). ``reuse=False`` runs on a fresh
+`Execution`, as `cosim.car.experiment.run` does; the records are the same bit for bit.
 """
 from __future__ import annotations
 
+import atexit
+import collections
 import contextlib
 import hashlib
 import logging
@@ -25,19 +33,55 @@ from typing import Dict, Optional
 
 from cosim.runs.spec import fmu_parameters, normalise_spec
 
-__all__ = ["run_one", "task", "TEMP_PREFIX"]
+__all__ = ["run_one", "task", "executions", "close_executions", "TEMP_PREFIX"]
 
 #: The prefix of the folder a run outside a dask worker keeps its system in.
 TEMP_PREFIX = "mrsc_sweep_"
 
 
+#: How many systems a process keeps loaded (`executions`); the oldest used goes first.
+KEEP_SYSTEMS = 4
+_EXECUTIONS: "collections.OrderedDict[tuple, object]" = collections.OrderedDict()
+
+
+def executions(system, duration: float, step: float, algorithm: str):
+    """The `cosim.engine.execution.Execution` (with ``reuse``) this process keeps for
+    ``system`` and these settings, read now if it has none or if the file changed since
+    (size or modification time); at most `KEEP_SYSTEMS` are kept."""
+    from cosim.engine.execution import Execution
+    path = Path(system).resolve()
+    info = path.stat()
+    key = (str(path), info.st_size, info.st_mtime_ns, duration, step, algorithm)
+    ex = _EXECUTIONS.get(key)
+    if ex is not None:
+        _EXECUTIONS.move_to_end(key)
+        return ex
+    for old in [k for k in _EXECUTIONS if k[0] == key[0] and k[1:3] != key[1:3]]:
+        _EXECUTIONS.pop(old).close()  # that file as it was: rebuilt since
+    ex = Execution(system, duration=duration, step=step, algorithm=algorithm, reuse=True)
+    _EXECUTIONS[key] = ex
+    while len(_EXECUTIONS) > KEEP_SYSTEMS:
+        _EXECUTIONS.popitem(last=False)[1].close()
+    return ex
+
+
+def close_executions() -> None:
+    """Free every system this process keeps (`executions`); also at the process's exit."""
+    while _EXECUTIONS:
+        _EXECUTIONS.popitem()[1].close()
+
+
+atexit.register(close_executions)
+
+
 def run_one(spec: dict, system, signals=(), catch: bool = True,
-            band_hz: Optional[float] = None) -> dict:
+            band_hz: Optional[float] = None, reuse: bool = True) -> dict:
     """Run one spec in this process and return its record; ``signals``: those whose
     series the record keeps (``()``: metrics only); ``band_hz``: also the band-limited
-    RMS metrics below it (see the module's docstring). A failed run is a record with its
-    error, unless ``catch`` is False: then its exception propagates."""
-    from cosim.car.experiment import run
+    RMS metrics below it (see the module's docstring); ``reuse``: on the system this
+    process keeps (`executions`), else on one read for this run alone. A failed run is a
+    record with its error, unless ``catch`` is False: then its exception propagates."""
+    from cosim.car.experiment import run, run_on
     from cosim.car.metrics import BAND_METRICS, band_metrics
     from cosim.car.road import RoadSpec
 
@@ -51,9 +95,15 @@ def run_one(spec: dict, system, signals=(), catch: bool = True,
     try:
         road = RoadSpec(spec["road_class"], spec["speed_kmh"], seed=spec["seed"],
                         mode=spec["road_mode"]).for_run(spec["duration"], spec["step"])
-        result = run(system, scenario=spec["scenario"], road=road, duration=spec["duration"],
-                     step=spec["step"], algorithm=spec["algorithm"], record=recorded,
-                     parameters=fmu_parameters(spec), progress=False)
+        settings = dict(scenario=spec["scenario"], road=road, record=recorded,
+                        parameters=fmu_parameters(spec), progress=False)
+        if reuse:
+            from cosim.engine.execution import run_guarded
+            ex = executions(system, spec["duration"], spec["step"], spec["algorithm"])
+            result = run_guarded(None, lambda: run_on(ex, **settings))
+        else:
+            result = run(system, duration=spec["duration"], step=spec["step"],
+                         algorithm=spec["algorithm"], **settings)
         record["metrics"] = {k: float(v) for k, v in result.metrics.items()}
         if band_hz is not None:
             data = result.data()
@@ -92,7 +142,6 @@ def _local_system(data: bytes, sha: str) -> Path:
     if base == Path(tempfile.gettempdir()):
         folder = base / f"{TEMP_PREFIX}{os.getpid()}_systems"  # lifecycle: stale-able
         if not folder.exists():
-            import atexit
             atexit.register(shutil.rmtree, folder, True)
     folder.mkdir(parents=True, exist_ok=True)
     path = folder / f"{sha[:16]}.ssp"
