@@ -54,14 +54,15 @@ def compile_typed_echo(library: Path, stop_time: float = ECHO_DEFAULT_STOP_TIME,
 
 
 def build_typed_echo(out_dir, stop_time: float = ECHO_DEFAULT_STOP_TIME,
-                     name: str = "TypedEcho") -> Path:
+                     name: str = "TypedEcho", extra_flags=()) -> Path:
     """``out_dir/<name>.fmu``: TypedEcho with its binary for this platform and its source in
-    ``sources/``; ``stop_time`` is the start value of its parameter stop_time [s]."""
+    ``sources/``; ``stop_time`` is the start value of its parameter stop_time [s];
+    ``extra_flags`` go to the compiler (``-DECHO_RESET_FAILS``: an fmi2Reset that fails)."""
     from cosim.build.native import platform_folder
     out_dir = Path(out_dir)
     folder, suffix = platform_folder()
     stage = out_dir / f"{name}_build"
-    library = compile_typed_echo(stage / f"TypedEcho{suffix}", stop_time)
+    library = compile_typed_echo(stage / f"TypedEcho{suffix}", stop_time, extra_flags)
     xml = ECHO_XML.read_text().replace("{STOP_TIME}", repr(float(stop_time)))
     fmu = out_dir / f"{name}.fmu"
     with zipfile.ZipFile(fmu, "w", zipfile.ZIP_DEFLATED) as z:

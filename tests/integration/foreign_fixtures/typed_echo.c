@@ -25,7 +25,8 @@
  * Build: cc -std=c99 -shared -fPIC -I<folder of the FMI 2.0 headers> typed_echo.c
  *            -o TypedEcho.so
  * ECHO_STOP_TIME (a compile-time define) changes the start value of stop_time; the
- * modelDescription.xml must then say the same start.
+ * modelDescription.xml must then say the same start. With ECHO_RESET_FAILS defined,
+ * fmi2Reset logs an error and returns fmi2Error (an FMU a master cannot reset).
  */
 #include <stdarg.h>
 #include <stdio.h>
@@ -295,6 +296,10 @@ fmi2Status fmi2Reset(fmi2Component c)
 {
     Echo *e = (Echo *)c;
     if (!echo_allowed(e, M_Reset, "fmi2Reset")) return fmi2Error;
+#ifdef ECHO_RESET_FAILS
+    echo_log(e, fmi2Error, "logStatusError", "fmi2Reset: this build cannot reset");
+    return fmi2Error;
+#endif
     echo_start_values(e);
     return fmi2OK;
 }
