@@ -8,7 +8,8 @@ The modules, one reason to change each:
 ==========  ==========================================================================
 ``spec``    run specs: fields, defaults, aliases, keys; the grammar of values and seeds,
             TOML, grid and random expansion, the check against the system
-``tasks``   the worker task: one run spec in, its record out
+``tasks``   the worker task: one run spec in, its record out; the systems a process keeps
+            loaded between runs
 ``cluster`` the dask LocalCluster or a scheduler address; worker count; signals
 ``cache``   one JSON record per run, written atomically, checked when read
 ``batch``   the one batch runner of many runs (in process or on dask): jobs, the

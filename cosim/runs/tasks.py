@@ -11,7 +11,7 @@ dropped (memory stays that of one run); ``log`` (the
 master's warnings, at most five, and their count) and ``worker`` (its address, or
 "local") from `task`.
 
-A process keeps the systems it ran (`executions`): each SSP read and checked once, its FMUs
+A process keeps the systems it ran (`kept_execution`): each SSP read and checked once, its FMUs
 loaded once and reset between runs (`cosim.engine.execution.Execution` with ``reuse``),
 one per SSP file as it is (its path, size and modification time: a rebuilt SSP is read
 again) and run settings (duration, step, algorithm). ``reuse=False`` runs on a fresh
@@ -27,48 +27,73 @@ import logging
 import os
 import shutil
 import tempfile
+import threading
 import time as _time
 from pathlib import Path
 from typing import Dict, Optional
 
 from cosim.runs.spec import fmu_parameters, normalise_spec
 
-__all__ = ["run_one", "task", "executions", "close_executions", "TEMP_PREFIX"]
+__all__ = ["run_one", "task", "kept_execution", "close_executions", "TEMP_PREFIX"]
 
 #: The prefix of the folder a run outside a dask worker keeps its system in.
 TEMP_PREFIX = "mrsc_sweep_"
 
 
-#: How many systems a process keeps loaded (`executions`); the oldest used goes first.
+#: How many systems a process keeps loaded and idle (`kept_execution`); the oldest used
+#: goes first.
 KEEP_SYSTEMS = 4
-_EXECUTIONS: "collections.OrderedDict[tuple, object]" = collections.OrderedDict()
+_IDLE: "collections.OrderedDict[tuple, list]" = collections.OrderedDict()
+_IDLE_LOCK = threading.Lock()
 
 
-def executions(system, duration: float, step: float, algorithm: str):
+@contextlib.contextmanager
+def kept_execution(system, duration: float, step: float, algorithm: str):
     """The `cosim.engine.execution.Execution` (with ``reuse``) this process keeps for
-    ``system`` and these settings, read now if it has none or if the file changed since
-    (size or modification time); at most `KEEP_SYSTEMS` are kept."""
+    ``system`` and these settings, for the ``with`` block: read now if none is idle or if
+    the file changed since (size or modification time), kept idle again after. A thread
+    that runs meanwhile gets its own (a dask worker with several threads); at most
+    `KEEP_SYSTEMS` idle ones are kept."""
     from cosim.engine.execution import Execution
     path = Path(system).resolve()
     info = path.stat()
     key = (str(path), info.st_size, info.st_mtime_ns, duration, step, algorithm)
-    ex = _EXECUTIONS.get(key)
-    if ex is not None:
-        _EXECUTIONS.move_to_end(key)
-        return ex
-    for old in [k for k in _EXECUTIONS if k[0] == key[0] and k[1:3] != key[1:3]]:
-        _EXECUTIONS.pop(old).close()  # that file as it was: rebuilt since
-    ex = Execution(system, duration=duration, step=step, algorithm=algorithm, reuse=True)
-    _EXECUTIONS[key] = ex
-    while len(_EXECUTIONS) > KEEP_SYSTEMS:
-        _EXECUTIONS.popitem(last=False)[1].close()
-    return ex
+    with _IDLE_LOCK:
+        stale = [_IDLE.pop(k) for k in list(_IDLE) if k[0] == key[0] and k[1:3] != key[1:3]]
+        idle = _IDLE.get(key)
+        ex = idle.pop() if idle else None
+        if idle == []:
+            del _IDLE[key]
+    _close(stale)  # that file as it was: rebuilt since
+    if ex is None:
+        ex = Execution(system, duration=duration, step=step, algorithm=algorithm, reuse=True)
+    try:
+        yield ex
+    finally:
+        with _IDLE_LOCK:
+            _IDLE.setdefault(key, []).append(ex)
+            _IDLE.move_to_end(key)
+            evicted = []
+            while sum(len(v) for v in _IDLE.values()) > KEEP_SYSTEMS:
+                oldest = next(iter(_IDLE))
+                evicted.append([_IDLE[oldest].pop(0)])
+                if not _IDLE[oldest]:
+                    del _IDLE[oldest]
+        _close(evicted)
+
+
+def _close(groups) -> None:
+    for group in groups:
+        for ex in group:
+            ex.close()
 
 
 def close_executions() -> None:
-    """Free every system this process keeps (`executions`); also at the process's exit."""
-    while _EXECUTIONS:
-        _EXECUTIONS.popitem()[1].close()
+    """Free every idle system this process keeps (`kept_execution`); also at its exit."""
+    with _IDLE_LOCK:
+        groups = list(_IDLE.values())
+        _IDLE.clear()
+    _close(groups)
 
 
 atexit.register(close_executions)
@@ -79,7 +104,7 @@ def run_one(spec: dict, system, signals=(), catch: bool = True,
     """Run one spec in this process and return its record; ``signals``: those whose
     series the record keeps (``()``: metrics only); ``band_hz``: also the band-limited
     RMS metrics below it (see the module's docstring); ``reuse``: on the system this
-    process keeps (`executions`), else on one read for this run alone. A failed run is a
+    process keeps (`kept_execution`), else on one read for this run alone. A failed run is a
     record with its error, unless ``catch`` is False: then its exception propagates."""
     from cosim.car.experiment import run, run_on
     from cosim.car.metrics import BAND_METRICS, band_metrics
@@ -99,8 +124,9 @@ def run_one(spec: dict, system, signals=(), catch: bool = True,
                         parameters=fmu_parameters(spec), progress=False)
         if reuse:
             from cosim.engine.execution import run_guarded
-            ex = executions(system, spec["duration"], spec["step"], spec["algorithm"])
-            result = run_guarded(None, lambda: run_on(ex, **settings))
+            with kept_execution(system, spec["duration"], spec["step"],
+                                spec["algorithm"]) as ex:
+                result = run_guarded(None, lambda: run_on(ex, **settings))
         else:
             result = run(system, duration=spec["duration"], step=spec["step"],
                          algorithm=spec["algorithm"], **settings)

@@ -9,7 +9,7 @@ import logging
 import numpy as np
 import pytest
 
-from cosim.runs.tasks import close_executions, executions, run_one
+from cosim.runs.tasks import close_executions, kept_execution, run_one
 
 SIGNALS = ("vehicle.a_g", "vehicle.alpha_phi", "damper_FL.F")
 SHORT = {"duration": 0.3, "step": 0.001}
@@ -59,8 +59,9 @@ def test_a_reused_system_gives_every_run_bit_for_bit(native_fmus, ssp):
     try:
         fresh = [run_one(spec, system, SIGNALS, reuse=False) for spec in _sweep()]
         reused = [run_one(spec, system, SIGNALS) for spec in _sweep()]
-        kept = executions(system, SHORT["duration"], SHORT["step"], "gauss-seidel")
-        failing = executions(system, FAILS["duration"], FAILS["step"], "gauss-seidel")
+        with kept_execution(system, SHORT["duration"], SHORT["step"], "gauss-seidel") as kept, \
+                kept_execution(system, FAILS["duration"], FAILS["step"], "gauss-seidel") as failing:
+            pass
     finally:
         close_executions()
     assert [r["status"] for r in fresh].count("failed") == 2, [r["error"] for r in fresh]
@@ -74,22 +75,29 @@ def test_a_reused_system_gives_every_run_bit_for_bit(native_fmus, ssp):
     assert failing.instantiated == len(failing.components)
 
 
-def test_a_rebuilt_ssp_is_read_again(native_fmus, tmp_path):
+def test_a_rebuilt_ssp_is_read_again_and_a_system_in_use_is_not_shared(native_fmus,
+                                                                        tmp_path):
     """The kept system is the file as it was: a new file at the same path (another system:
-    the Python FMUs where the native twins were) is read and loaded again."""
+    the Python FMUs where the native twins were) is read and loaded again. One in use (by
+    another thread of a dask worker) is not handed out twice."""
     import shutil
     system = tmp_path / "car.ssp"
     shutil.copy(native_fmus / "FullVehicleNative.ssp", system)
+    settings = (system, SHORT["duration"], SHORT["step"], "gauss-seidel")
     close_executions()
     try:
         spec = {"scenario": "combined", "seed": 1, **SHORT}
-        first = executions(system, SHORT["duration"], SHORT["step"], "gauss-seidel")
-        assert first is executions(system, SHORT["duration"], SHORT["step"], "gauss-seidel")
+        with kept_execution(*settings) as first:
+            with kept_execution(*settings) as meanwhile:
+                assert meanwhile is not first
+        with kept_execution(*settings) as again:
+            assert again in (first, meanwhile)
         native = run_one(spec, system, SIGNALS)
         shutil.copy(native_fmus / "FullVehicle.ssp", system)
         python = run_one(spec, system, SIGNALS)
-        assert executions(system, SHORT["duration"], SHORT["step"], "gauss-seidel") \
-            is not first
+        with kept_execution(*settings) as after:
+            assert after not in (first, meanwhile)
+            assert after.instantiated == 6  # the Python FMUs, loaded for the run above
     finally:
         close_executions()
     expected = run_one(spec, native_fmus / "FullVehicle.ssp", SIGNALS, reuse=False)
