@@ -140,3 +140,39 @@ def test_an_fmu_that_cannot_reset_is_made_afresh_said_once(tmp_path, python_fore
     assert len(said) == 1 and said[0].startswith("echo: TypedEchoNoReset.fmu"), said
     assert "fmi2Reset" in said[0]
     assert made == 4 + (len(gains) - 1)  # source, echo, echo2, sink; then echo each run
+
+
+@pytest.mark.parametrize("core", ["python", "c"])
+def test_the_engine_reuses_its_instances_with_either_loop(native_fmus, core):
+    """`Execution` with ``reuse`` on its own, with the Python stepping loop and the C one
+    (skipped where the extension is not built): four runs of the native car, each on
+    another road and controller, bit for bit those of a fresh `Execution` each."""
+    from cosim.car.experiment import run_on
+    from cosim.car.road import RoadSpec
+    from cosim.engine.core import compiled_core
+    from cosim.engine.execution import Execution
+    if core == "c" and compiled_core() is None:
+        pytest.skip("the C stepping loop (_mrsc_stepcore) is not built")
+    system = native_fmus / "FullVehicleNative.ssp"
+    cases = [("combined", 1, {}), ("passive", 2, {"vehicle.sprung_mass": 1200.0}),
+             ("skyhook", 3, {}), ("combined", 1, {"controller.alpha": 0.9})]
+    settings = {"duration": 0.5, "step": 0.001, "core": core}
+
+    def once(ex, scenario, seed, parameters):
+        road = RoadSpec("D", 40.0, seed=seed).for_run(0.5, 0.001)
+        result = run_on(ex, scenario=scenario, road=road, parameters=parameters,
+                        record=SIGNALS, progress=False)
+        assert result.loop == core
+        return result
+
+    fresh = []
+    for case in cases:
+        with Execution(system, **settings) as ex:
+            fresh.append(once(ex, *case))
+    with Execution(system, reuse=True, **settings) as ex:
+        reused = [once(ex, *case) for case in cases]
+        assert ex.instantiated == 6
+    for a, b in zip(fresh, reused):
+        assert a.metrics == b.metrics
+        for name, series in a.data().items():
+            np.testing.assert_array_equal(b.data()[name], series, err_msg=name)
