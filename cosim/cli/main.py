@@ -84,6 +84,32 @@ _COMMAND_MODULES = tuple(f"cosim.{m}" for m in (
 #: 70 an internal error (a bug: please report it with --debug's traceback), 128 + the
 #: signal's number when SIGINT (130) or SIGTERM (143) stopped it.
 EXIT_FAILED, EXIT_USAGE, EXIT_INTERNAL = 1, 2, 70
+#: The reader of the output went away (``mr-cosim variables | head``): 128 + SIGPIPE, what a
+#: shell shows for a command that the signal's default action ended, and no message.
+EXIT_BROKEN_PIPE = 141
+
+
+def _reader_gone() -> bool:
+    """True when standard output is a pipe whose reader has gone (poll says POLLERR: not some
+    other pipe of the work, such as a child's); the output is then pointed at the null
+    device, so that the interpreter's last flush does not fail again."""
+    import os
+    import select
+    import stat
+    try:
+        fd = sys.stdout.fileno()
+        if not stat.S_ISFIFO(os.fstat(fd).st_mode):
+            return False
+        poller = select.poll()  # not on Windows: the message is said there
+        poller.register(fd, select.POLLOUT)
+        if not any(events & select.POLLERR for _, events in poller.poll(0)):
+            return False
+        null = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(null, fd)
+        os.close(null)
+    except (OSError, ValueError, AttributeError):
+        return False
+    return True
 
 
 def main(argv=None) -> int:
@@ -163,6 +189,8 @@ def _main(argv=None) -> int:
             # that does not exist
             print(f"{prog}: error: {exc}", file=sys.stderr)
             return EXIT_USAGE
+        if isinstance(exc, BrokenPipeError) and _reader_gone():
+            return EXIT_BROKEN_PIPE  # quietly, as a command that SIGPIPE ends
         if isinstance(exc, OSError):
             print(f"{prog}: error: {os_error_message(exc)}", file=sys.stderr)
             return EXIT_FAILED

@@ -7,6 +7,7 @@ script); the ones that start a dask cluster or could hang run as children."""
 import contextlib
 import io
 import subprocess
+import sys
 import zipfile
 from pathlib import Path
 
@@ -306,3 +307,17 @@ def test_compare_on_a_system_whose_road_is_inside_takes_one_seed_and_says_so(roa
     assert "The road inside the system (a RoadPlayback FMU; every seed is the same road)" \
         in report
     assert "road realisations" not in report
+
+
+@pytest.mark.subprocess
+@pytest.mark.parametrize("args", [["variables"], ["modes", "--json"]])
+def test_a_reader_that_goes_away_ends_the_command_quietly(args):
+    """``mr-cosim variables | head``: the pipe's reader is gone before the command writes (the
+    read end is closed at once, so the first write fails whatever the timing): exit 141, as
+    a command that SIGPIPE ends, and nothing on stderr. Before: 'error: Broken pipe', 1."""
+    proc = subprocess.Popen([sys.executable, "-m", "cosim.cli", *args],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    proc.stdout.close()
+    err = proc.stderr.read()
+    assert proc.wait(timeout=120) == 141
+    assert err == b""
