@@ -22,12 +22,9 @@ BUILD_INFO = "resources/build_info.json"
 
 def project_version() -> str:
     """The installed version of mr-suspension-cosim, ``0+unknown`` in a source tree that is
-    not installed."""
-    try:
-        from importlib.metadata import version
-        return version("mr-suspension-cosim")
-    except Exception:  # running from a source tree that is not installed
-        return "0+unknown"
+    not installed (`cosim.__version__`, the one place that reads it)."""
+    import cosim
+    return cosim.__version__
 
 
 def built_hash(path: Path):
