@@ -162,8 +162,6 @@ def test_the_installed_package_has_every_module_of_the_source_tree(tmp_path):
         for top in tops:
             for path in (base / top).rglob("*.py"):
                 parts = path.relative_to(base).with_suffix("").parts
-                if "native" in parts:
-                    continue
                 source.add(".".join(parts[:-1] if parts[-1] == "__init__" else parts))
     assert source - installed == set(), "not installed: pyproject.toml's package list"
 
